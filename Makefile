@@ -1,0 +1,48 @@
+# wtftc: every target creates .venv if it is missing.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: help install test test-all check lint bench table1 synthesize clean
+
+help:
+	@echo "make table1   install (if needed) and reproduce Table I end to end"
+	@echo "make test     install (if needed) and run the test suite (what CI runs)"
+	@echo "make check    ruff + tests"
+	@echo "make bench    benchmarks: kernel speed, synthesis time, sweep throughput"
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev,dask]'
+	@touch $(STAMP)
+
+install: $(STAMP)
+
+lint: $(STAMP)
+	$(BIN)/ruff check wtftc tests bench
+
+test: $(STAMP)
+	$(BIN)/ruff check wtftc tests bench
+	$(BIN)/python -m pytest -q -m "not slow"
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+check: test
+
+bench: $(STAMP)
+	$(BIN)/python -m bench.run
+
+synthesize: $(STAMP)
+	$(BIN)/wtftc synthesize --controller all
+
+table1: $(STAMP)
+	$(BIN)/wtftc synthesize --controller all
+	$(BIN)/wtftc simulate --study table1
+	$(BIN)/wtftc table --study table1
+	$(BIN)/wtftc plot fig5 --study table1
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

@@ -1,0 +1,52 @@
+"""Numba JIT settings shared by every compiled kernel.
+
+Numba's on-disk cache (``cache=True``) checks only the timestamp of the file
+that holds a function, not of the modules it calls. A kernel cached against
+an old controller module would silently run stale code. So the cache folder
+is keyed by a hash of the whole package source: any change to any module
+gives a fresh cache, and an unchanged tree reuses it across processes.
+
+The folder is ``$WTFTC_CACHE_DIR/numba/<hash>`` (default
+``~/.cache/wtftc/numba/<hash>``). Set ``NUMBA_CACHE_DIR`` yourself to
+override it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+_PKG = Path(__file__).resolve().parent
+
+
+def source_hash() -> str:
+    """SHA-256 (first 16 hex digits) of every ``.py`` file in the package [-]."""
+    h = hashlib.sha256()
+    for p in sorted(_PKG.rglob("*.py")):
+        h.update(p.relative_to(_PKG).as_posix().encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_root() -> Path:
+    """Root of wtftc's on-disk caches (numba, controllers) [path]."""
+    env = os.environ.get("WTFTC_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "wtftc"
+
+
+def configure_numba_cache() -> None:
+    """Point numba's cache at a source-hash keyed folder (before any njit runs)."""
+    if "NUMBA_CACHE_DIR" in os.environ:
+        return
+    d = cache_root() / "numba" / source_hash()
+    os.environ["NUMBA_CACHE_DIR"] = str(d)
+    try:  # numba may already be imported; its config is read when a cache is made
+        import numba.core.config as _cfg
+
+        _cfg.CACHE_DIR = str(d)
+    except Exception:  # pragma: no cover - numba missing is an install error elsewhere
+        pass
+
+
+configure_numba_cache()
