@@ -1,0 +1,320 @@
+"""The ``wtftc`` command line. The only module that talks to the user.
+
+Every command is one thin function: it parses options, calls one library
+function (imported lazily inside the body, so a module that does not exist
+yet cannot break ``wtftc --help``) and prints the result. Errors never show
+a traceback (set ``WTFTC_DEBUG=1`` to see one):
+
+- :class:`wtftc.errors.ConfigError`: one ``file:line: key: message`` line per
+  problem on stderr, exit code 2;
+- :class:`wtftc.errors.NotYetImplemented`, or an import of a wtftc module that
+  does not exist yet: ``not yet implemented (issue N)``, exit code 1;
+- missing files and other expected errors: one line, exit code 1.
+
+To fill in a command: replace the ``raise NotYetImplemented(...)`` line of its
+body with the lazy import and the call; keep the signature.
+"""
+
+import enum
+import functools
+import os
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import click
+import typer
+
+from wtftc.errors import ConfigError, NotYetImplemented, WtftcError
+
+app = typer.Typer(
+    name="wtftc",
+    help=(
+        "Design, verify and compare fault-tolerant LPV controllers for wind turbines "
+        "(Sloth, Esbensen & Stoustrup, ACC 2010)."
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+config_app = typer.Typer(
+    help="Inspect configurations.", no_args_is_help=True, pretty_exceptions_enable=False
+)
+app.add_typer(config_app, name="config")
+
+# Which issue brings a wtftc module that may not exist yet (for the error message).
+_MODULE_ISSUE = {
+    "wtftc.config": 2,
+    "wtftc.turbine": 3,
+    "wtftc.wind": 3,
+    "wtftc.sim.kernel": 3,
+    "wtftc.sim.result": 3,
+    "wtftc.sim.reference": 3,
+    "wtftc.plots": 3,
+    "wtftc.control.wind_estimator": 4,
+    "wtftc.control.factory": 4,
+    "wtftc.metrics": 4,
+    "wtftc.sim.runner": 4,
+    "wtftc.report": 4,
+    "wtftc.lpv": 5,
+    "wtftc.cache": 5,
+    "wtftc.control.fault_estimator": 7,
+    "wtftc.sim.sweep": 8,
+    "wtftc.sim.executors": 8,
+}
+
+
+def _issue_of(module: str) -> int | None:
+    for prefix, issue in sorted(_MODULE_ISSUE.items(), key=lambda kv: -len(kv[0])):
+        if module == prefix or module.startswith(prefix + "."):
+            return issue
+    return None
+
+
+def _err(line: str) -> None:
+    typer.echo(line, err=True)
+
+
+def _handled(fn):
+    """Run a command body; turn expected errors into one-line messages."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except (click.exceptions.Exit, click.exceptions.ClickException, click.exceptions.Abort):
+            raise
+        except Exception as exc:  # noqa: BLE001 - the one place that reports errors
+            if os.environ.get("WTFTC_DEBUG"):
+                raise
+            code = _report(exc)
+            raise typer.Exit(code) from None
+        except KeyboardInterrupt:
+            _err("wtftc: interrupted")
+            raise typer.Exit(130) from None
+
+    return wrapper
+
+
+def _report(exc: Exception) -> int:
+    """Print ``exc`` as one line (or one line per config problem); return the exit code."""
+    if isinstance(exc, ConfigError):
+        for line in exc.problems:
+            _err(line)
+        n = len(exc.problems)
+        _err(f"wtftc: {n} configuration problem{'s' if n != 1 else ''}")
+        return 2
+    if isinstance(exc, NotYetImplemented):
+        _err(str(exc))
+        return exc.exit_code
+    if isinstance(exc, WtftcError):
+        _err(f"wtftc: {exc}")
+        return exc.exit_code
+    if isinstance(exc, ImportError):
+        mod = exc.name or ""
+        issue = _issue_of(mod)
+        if mod.startswith("wtftc") and issue is not None:
+            _err(f"wtftc: {mod} is not yet implemented (issue {issue})")
+            return 1
+        if not mod.startswith("wtftc"):
+            _err(f"wtftc: missing dependency '{mod}' ({exc}); try: pip install -e '.[dask]'")
+            return 1
+    if isinstance(exc, FileNotFoundError):
+        _err(f"wtftc: file not found: {exc.filename or exc}")
+        return 1
+    if isinstance(exc, IsADirectoryError):
+        _err(f"wtftc: is a directory, expected a file: {exc.filename or exc}")
+        return 1
+    if isinstance(exc, PermissionError):
+        _err(f"wtftc: permission denied: {exc.filename or exc}")
+        return 1
+    if isinstance(exc, OSError):
+        _err(f"wtftc: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "))
+        return 1
+    _err(
+        f"wtftc: internal error: {type(exc).__name__}: {exc} "
+        "(set WTFTC_DEBUG=1 for the traceback, and please report it)"
+    )
+    return 1
+
+
+def _split(values: list[str] | None) -> list[str] | None:
+    """``["a,b", "c"]`` -> ``["a", "b", "c"]``; ``None`` stays ``None``."""
+    if values is None:
+        return None
+    out = [v.strip() for item in values for v in item.split(",") if v.strip()]
+    return out or None
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        from wtftc import __version__
+
+        typer.echo(f"wtftc {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version_callback, is_eager=True, help="Print the version."),
+    ] = False,
+) -> None:
+    """Design, verify and compare fault-tolerant LPV controllers for wind turbines."""
+
+
+# --------------------------------------------------------------------------- config (issue 2)
+
+
+class ConfigKind(enum.StrEnum):
+    turbine = "turbine"
+    scenario = "scenario"
+    controller = "controller"
+    study = "study"
+
+
+@app.command()
+@_handled
+def validate(
+    configs: Annotated[
+        list[Path], typer.Argument(help="YAML files to check (turbine, scenario, controller or study).")
+    ],
+    kind: Annotated[
+        ConfigKind | None,
+        typer.Option(help="Treat every file as this kind (default: from its folder or content)."),
+    ] = None,
+) -> None:
+    """Check configuration files; report every problem at once (exit code 2 on any)."""
+    from wtftc.config import validate_files
+
+    results = validate_files(configs, kind=kind.value if kind else None)
+    problems: list[str] = []
+    for res in results:
+        if res.problems:
+            problems.extend(res.problems)
+        else:
+            typer.echo(f"{res.path}: ok ({res.kind} '{res.name}')")
+    if problems:
+        raise ConfigError(problems)
+
+
+@config_app.command("show")
+@_handled
+def config_show(
+    name: Annotated[str, typer.Argument(help="A config name (fault15, aftc, table1, ...) or a YAML path.")],
+    kind: Annotated[
+        ConfigKind | None, typer.Option(help="Which kind of config NAME is, if ambiguous.")
+    ] = None,
+) -> None:
+    """Print the resolved config, with every default filled in, as YAML."""
+    from wtftc.config import show_config
+
+    typer.echo(show_config(name, kind=kind.value if kind else None), nl=False)
+
+
+@config_app.command("list")
+@_handled
+def config_list() -> None:
+    """List the named configs on the search path."""
+    from wtftc.config import available
+
+    for k in ("turbine", "scenario", "controller", "study"):
+        typer.echo(f"{k}: {', '.join(available(k)) or '(none)'}")
+
+
+# --------------------------------------------------------------------------- synthesis (issues 5, 6)
+
+
+class SynthTarget(enum.StrEnum):
+    aftc = "aftc"
+    pftc = "pftc"
+    all = "all"
+
+
+@app.command()
+@_handled
+def synthesize(
+    controller: Annotated[SynthTarget, typer.Option(help="Which LPV controller(s) to synthesise.")] = SynthTarget.all,
+    force: Annotated[bool, typer.Option(help="Re-solve even if a cached controller matches.")] = False,
+) -> None:
+    """Synthesise the LPV controllers (LMIs) into results/controllers/."""
+    raise NotYetImplemented("wtftc synthesize", 5)
+
+
+@app.command()
+@_handled
+def verify(
+    file: Annotated[Path, typer.Argument(help="A synthesised controller, results/controllers/NAME.h5.")],
+) -> None:
+    """Independently check a synthesised controller's certificate on a dense grid."""
+    raise NotYetImplemented("wtftc verify", 5)
+
+
+# --------------------------------------------------------------------------- simulation (issues 4, 8)
+
+
+class Executor(enum.StrEnum):
+    local = "local"
+    dask = "dask"
+
+
+@app.command()
+@_handled
+def simulate(
+    study: Annotated[str | None, typer.Option(help="Study name or YAML path (e.g. table1).")] = None,
+    scenario: Annotated[
+        list[str] | None, typer.Option(help="Scenario name(s), comma separated or repeated.")
+    ] = None,
+    controller: Annotated[
+        list[str] | None, typer.Option(help="Controller name(s), comma separated or repeated.")
+    ] = None,
+    duration: Annotated[
+        float | None, typer.Option(help="Simulated time [s]; overrides the scenario/study.", min=0.0)
+    ] = None,
+    seeds: Annotated[int | None, typer.Option(help="Number of seeds per case.", min=1)] = None,
+    out: Annotated[Path | None, typer.Option(help="Output folder (default results/<study>).")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel worker processes.", min=1)] = 1,
+    executor: Annotated[Executor, typer.Option(help="Where the runs execute.")] = Executor.local,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address (with --executor dask).")
+    ] = None,
+) -> None:
+    """Simulate controllers x scenarios (a study, or the given names) and store the results."""
+    scenarios, controllers = _split(scenario), _split(controller)  # noqa: F841
+    raise NotYetImplemented("wtftc simulate", 4)
+
+
+@app.command()
+@_handled
+def table(
+    study: Annotated[str, typer.Option(help="Study name or YAML path.")] = "table1",
+) -> None:
+    """Print the study's normalised metrics table (paper Table I)."""
+    raise NotYetImplemented("wtftc table", 4)
+
+
+PLOT_KINDS = ("cp", "fig5", "sweep", "timeseries")
+
+
+@app.command()
+@_handled
+def plot(
+    what: Annotated[str, typer.Argument(help=f"What to plot: {', '.join(PLOT_KINDS)}.")],
+    study: Annotated[str, typer.Option(help="Study name or YAML path.")] = "table1",
+    out: Annotated[Path | None, typer.Option(help="Output file or folder.")] = None,
+) -> None:
+    """Draw a figure (Cp surface, paper Fig. 5, sweep, time series)."""
+    if what not in PLOT_KINDS:
+        raise ConfigError([f"plot: WHAT: unknown plot '{what}' (expected one of {', '.join(PLOT_KINDS)})"])
+    raise NotYetImplemented(f"wtftc plot {what}", 3 if what == "cp" else 4)
+
+
+def run() -> None:  # pragma: no cover - console entry for `python -m wtftc.cli`
+    """Entry point equivalent to the ``wtftc`` console script."""
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(app())

@@ -1,0 +1,54 @@
+"""Exceptions that the command line turns into clear one-line messages.
+
+The library raises these; only :mod:`wtftc.cli` prints them. A
+:class:`ConfigError` carries *every* problem found in a config at once, one
+line each, in the form ``file:line: dotted.key: what is wrong (got X;
+expected ...)``.
+"""
+
+from __future__ import annotations
+
+__all__ = ["WtftcError", "ConfigError", "NotYetImplemented"]
+
+
+class WtftcError(Exception):
+    """Base of the errors wtftc expects and reports without a traceback."""
+
+    exit_code: int = 1
+
+
+class ConfigError(WtftcError, ValueError):
+    """One or more problems in a configuration file or value.
+
+    Parameters
+    ----------
+    problems : list of str
+        One line per problem, ``file:line: dotted.key: message``.
+    """
+
+    exit_code = 2
+
+    def __init__(self, problems: list[str] | str):
+        if isinstance(problems, str):
+            problems = [problems]
+        self.problems: list[str] = list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+class NotYetImplemented(WtftcError):
+    """A command or feature whose library part lands in a later issue.
+
+    Parameters
+    ----------
+    what : str
+        What is missing (``"wtftc synthesize"``).
+    issue : int
+        The issue that implements it.
+    """
+
+    exit_code = 1
+
+    def __init__(self, what: str, issue: int):
+        self.what = what
+        self.issue = issue
+        super().__init__(f"{what}: not yet implemented (issue {issue})")
