@@ -1,0 +1,474 @@
+"""Rotor aerodynamics, paper (1): Cp/Ct surfaces, aerodynamic torque, thrust.
+
+A surface is a tensor-product cubic B-spline in (lambda [-], beta [rad]) for
+Cp and one for Ct on the same knots, packed into one float64 array so numba
+code evaluates it (:func:`cp_ct_eval`) with analytic first derivatives. The
+spline is C2, so the gradients that feed the LPV linearisation are smooth.
+
+Two sources give the same packed form:
+
+- ``cp_model = "wtftc"``: the project's own surface, a penalised
+  least-squares cubic spline (P-spline, a smoothing fit) fitted by
+  ``tools/fit_cp.py`` to the benchmark Cp table (Odgaard et al. 2009). Only
+  the knots and coefficients ship (``wtftc/data/cp_wtftc.npz``). Ct comes
+  from one-dimensional momentum theory (see :func:`momentum_ct`).
+- a path to a ``Cp_Ct_Cq`` text file (the ROSCO / AeroDyn rotor-performance
+  format: pitch vector [deg], TSR vector, optionally a wind-speed vector,
+  then the Cp, Ct and Cq matrices with TSR along rows): a cubic spline
+  through the table (penalty 1e-9, i.e. interpolating).
+
+Packed layout (float64)::
+
+    [0] format version (1)   [1] n_tx   [2] n_ty
+    [3] lambda_min  [4] lambda_max  [5] beta_min [rad]  [6] beta_max [rad]
+    [7] reserved
+    [8 : 8+n_tx]                 knots in lambda
+    [.. : ..+n_ty]               knots in beta [rad]
+    [.. : ..+m]                  Cp coefficients, m = (n_tx-4)*(n_ty-4), lambda-major
+    [.. : ..+m]                  Ct coefficients
+
+References
+----------
+.. [1] C. Sloth, T. Esbensen, J. Stoustrup, ACC 2010, eq. (1).
+.. [2] P. F. Odgaard, J. Stoustrup, M. Kinnaert, "Fault tolerant control of
+   wind turbines - a benchmark model", 2009 (Cp table).
+.. [3] M. O. L. Hansen, "Aerodynamics of Wind Turbines", 2nd ed., ch. 4
+   (momentum theory: Cp = 4a(1-a)^2, Ct = 4a(1-a)).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+
+from wtftc import _jit  # noqa: F401  (numba cache location)
+from wtftc.params import Aerodynamics, Turbine
+
+__all__ = [
+    "CpSurface",
+    "load_surface",
+    "cp_ct_eval",
+    "cp",
+    "ct",
+    "cp_ct_grad",
+    "aerodynamic_torque",
+    "thrust",
+    "momentum_ct",
+    "fit_spline_surface",
+    "read_cp_ct_cq",
+    "SurfaceError",
+]
+
+_HEAD = 8
+
+
+class SurfaceError(ValueError):
+    """A Cp surface could not be loaded (bad file, unknown name)."""
+
+
+@dataclass(frozen=True)
+class CpSurface:
+    """A packed Cp/Ct surface.
+
+    Attributes
+    ----------
+    packed : numpy.ndarray
+        Float64 array for :func:`cp_ct_eval` (layout in the module docstring).
+    lambda_range : tuple[float, float]
+        Tip-speed-ratio range covered by the data [-].
+    beta_range : tuple[float, float]
+        Pitch range covered by the data [rad].
+    name : str
+        ``"wtftc"`` or the file the surface came from.
+    """
+
+    packed: np.ndarray
+    lambda_range: tuple[float, float]
+    beta_range: tuple[float, float]
+    name: str
+
+    @classmethod
+    def from_splines(cls, tx, ty, c_cp, c_ct, lambda_range, beta_range, name) -> CpSurface:
+        """Pack spline knots and coefficients (see the module docstring)."""
+        tx = np.asarray(tx, float)
+        ty = np.asarray(ty, float)
+        m = (tx.size - 4) * (ty.size - 4)
+        c_cp = np.asarray(c_cp, float).ravel()
+        c_ct = np.asarray(c_ct, float).ravel()
+        if c_cp.size != m or c_ct.size != m:
+            raise SurfaceError(f"{name}: spline coefficients do not match the knots")
+        head = np.array(
+            [1.0, tx.size, ty.size, lambda_range[0], lambda_range[1], beta_range[0], beta_range[1], 0.0]
+        )
+        packed = np.concatenate([head, tx, ty, c_cp, c_ct]).astype(np.float64)
+        packed.setflags(write=False)
+        return cls(
+            packed=packed,
+            lambda_range=(float(lambda_range[0]), float(lambda_range[1])),
+            beta_range=(float(beta_range[0]), float(beta_range[1])),
+            name=name,
+        )
+
+    @classmethod
+    def from_npz(cls, path, name: str = "wtftc") -> CpSurface:
+        """Load the generated surface file written by ``tools/fit_cp.py``."""
+        with np.load(path) as d:
+            return cls.from_splines(
+                d["tx"], d["ty"], d["c_cp"], d["c_ct"], d["lambda_range"], d["beta_range"], name
+            )
+
+
+# --------------------------------------------------------------------------- numba evaluator
+
+
+@nb.njit(cache=True)
+def _span(t, ncoef, x):
+    """Knot span i (3 <= i <= ncoef-1) with t[i] <= x < t[i+1]; clamped at the ends."""
+    lo = 3
+    hi = ncoef
+    if x >= t[hi]:
+        return hi - 1
+    if x < t[lo]:
+        return lo
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if x >= t[mid]:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@nb.njit(cache=True)
+def _basis3(t, i, x):
+    """Cubic B-spline basis N_{i-3..i} and first derivatives at x (Cox-de Boor)."""
+    dl1 = x - t[i]
+    dl2 = x - t[i - 1]
+    dl3 = x - t[i - 2]
+    dr1 = t[i + 1] - x
+    dr2 = t[i + 2] - x
+    dr3 = t[i + 3] - x
+    # degree 1
+    tmp = 1.0 / (dr1 + dl1)
+    a0 = dr1 * tmp
+    a1 = dl1 * tmp
+    # degree 2
+    tmp = a0 / (dr1 + dl2)
+    b0 = dr1 * tmp
+    sv = dl2 * tmp
+    tmp = a1 / (dr2 + dl1)
+    b1 = sv + dr2 * tmp
+    b2 = dl1 * tmp
+    # degree 3
+    e0 = t[i + 1] - t[i - 2]
+    e1 = t[i + 2] - t[i - 1]
+    e2 = t[i + 3] - t[i]
+    tmp = b0 / e0
+    c0 = dr1 * tmp
+    sv = dl3 * tmp
+    tmp = b1 / e1
+    c1 = sv + dr2 * tmp
+    sv = dl2 * tmp
+    tmp = b2 / e2
+    c2 = sv + dr3 * tmp
+    c3 = dl1 * tmp
+    # derivatives of the cubic basis from the quadratic one
+    d0 = -3.0 * b0 / e0
+    d1 = 3.0 * (b0 / e0 - b1 / e1)
+    d2 = 3.0 * (b1 / e1 - b2 / e2)
+    d3 = 3.0 * b2 / e2
+    return (c0, c1, c2, c3), (d0, d1, d2, d3)
+
+
+@nb.njit(cache=True)
+def cp_ct_eval(lam, beta, surf):
+    """Evaluate a packed surface.
+
+    Parameters
+    ----------
+    lam : float
+        Tip-speed ratio lambda [-].
+    beta : float
+        Pitch angle [rad].
+    surf : numpy.ndarray
+        Packed surface (:attr:`CpSurface.packed`).
+
+    Returns
+    -------
+    cp, dcp_dlam, dcp_dbeta, ct : float
+        Power coefficient [-], its partial derivatives [-] and [1/rad], and
+        the thrust coefficient [-]. Outside the data range the end
+        polynomials extrapolate; callers check the range.
+    """
+    ntx = int(surf[1])
+    nty = int(surf[2])
+    o_tx = _HEAD
+    o_ty = o_tx + ntx
+    o_c = o_ty + nty
+    mx = ntx - 4
+    my = nty - 4
+    o_t = o_c + mx * my
+    tx = surf[o_tx:o_ty]
+    ty = surf[o_ty:o_c]
+    ix = _span(tx, mx, lam)
+    iy = _span(ty, my, beta)
+    bx, dbx = _basis3(tx, ix, lam)
+    by, dby = _basis3(ty, iy, beta)
+    v = 0.0
+    vx = 0.0
+    vy = 0.0
+    w = 0.0
+    for a in range(4):
+        row = (ix - 3 + a) * my + iy - 3
+        s = 0.0
+        sy = 0.0
+        st = 0.0
+        for b in range(4):
+            c = surf[o_c + row + b]
+            s += c * by[b]
+            sy += c * dby[b]
+            st += surf[o_t + row + b] * by[b]
+        v += bx[a] * s
+        vx += dbx[a] * s
+        vy += bx[a] * sy
+        w += bx[a] * st
+    return v, vx, vy, w
+
+
+@nb.njit(cache=True)
+def _eval_many(lam, beta, surf, out):
+    for k in range(lam.shape[0]):
+        c, cl, cb, t = cp_ct_eval(lam[k], beta[k], surf)
+        out[0, k] = c
+        out[1, k] = cl
+        out[2, k] = cb
+        out[3, k] = t
+
+
+def _evaluate(lam, beta, surface: CpSurface) -> np.ndarray:
+    lam_b, beta_b = np.broadcast_arrays(np.asarray(lam, float), np.asarray(beta, float))
+    out = np.empty((4, lam_b.size))
+    _eval_many(np.ascontiguousarray(lam_b).ravel(), np.ascontiguousarray(beta_b).ravel(), surface.packed, out)
+    return out.reshape((4, *lam_b.shape))
+
+
+def cp(lam, beta, surface: CpSurface) -> np.ndarray:
+    """Power coefficient Cp(lambda, beta) [-]; beta in [rad]; broadcasts."""
+    return _evaluate(lam, beta, surface)[0]
+
+
+def ct(lam, beta, surface: CpSurface) -> np.ndarray:
+    """Thrust coefficient Ct(lambda, beta) [-]; beta in [rad]; broadcasts."""
+    return _evaluate(lam, beta, surface)[3]
+
+
+def cp_ct_grad(lam, beta, surface: CpSurface) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(Cp, dCp/dlambda, dCp/dbeta [1/rad], Ct), broadcast over the inputs."""
+    o = _evaluate(lam, beta, surface)
+    return o[0], o[1], o[2], o[3]
+
+
+def aerodynamic_torque(v, omega_r, beta, turbine: Turbine, surface: CpSurface) -> np.ndarray:
+    """Aerodynamic rotor torque T_a [N m], paper (1).
+
+    Parameters
+    ----------
+    v : array_like
+        Rotor-effective wind speed v_r [m/s].
+    omega_r : array_like
+        Rotor speed [rad/s].
+    beta : array_like
+        Pitch angle [rad] (collective).
+    """
+    a = turbine.aerodynamics
+    v = np.asarray(v, float)
+    w = np.asarray(omega_r, float)
+    lam = w * a.radius / v
+    return 0.5 * a.air_density * a.rotor_area * v**3 * cp(lam, beta, surface) / w  # (1)
+
+
+def thrust(v, omega_r, beta, turbine: Turbine, surface: CpSurface) -> np.ndarray:
+    """Rotor thrust F_t = rho*A*v^2*Ct/2 [N]."""
+    a = turbine.aerodynamics
+    v = np.asarray(v, float)
+    lam = np.asarray(omega_r, float) * a.radius / v
+    return 0.5 * a.air_density * a.rotor_area * v**2 * ct(lam, beta, surface)
+
+
+# --------------------------------------------------------------------------- fitting and loading
+
+
+def momentum_ct(cp_values) -> np.ndarray:
+    """Thrust coefficient from momentum theory, consistent with Cp [-].
+
+    Solves Cp = 4a(1-a)^2 for the axial induction a on the windmill branch
+    a <= 1/3 (a < 0 where Cp < 0), then Ct = 4a(1-a). Cp above the Betz limit
+    16/27 is clipped to it.
+    """
+    c = np.minimum(np.asarray(cp_values, float), 16.0 / 27.0)
+    lo = np.full(c.shape, -1.0)
+    hi = np.full(c.shape, 1.0 / 3.0)
+    for _ in range(80):  # bisection; f(a) = 4a(1-a)^2 increases on a < 1/3
+        mid = 0.5 * (lo + hi)
+        up = 4.0 * mid * (1.0 - mid) ** 2 < c
+        lo = np.where(up, mid, lo)
+        hi = np.where(up, hi, mid)
+    a = 0.5 * (lo + hi)
+    return 4.0 * a * (1.0 - a)
+
+
+def fit_spline_surface(lam, beta, cp_grid, ct_grid, smoothing: float = 1e-4):
+    """Penalised least-squares cubic tensor spline (a P-spline) through gridded Cp and Ct.
+
+    The knots are the grid points themselves (clamped cubic), and a
+    second-difference penalty ``smoothing * (|D2x c|^2 + |D2y c|^2)`` on the
+    coefficients makes the fit well posed and smooth where the grid is coarse
+    (the benchmark's 5-deg pitch steps). A tiny ``smoothing`` interpolates.
+
+    Parameters
+    ----------
+    lam, beta : numpy.ndarray
+        Strictly increasing grid axes: tip-speed ratio [-] and pitch [rad].
+    cp_grid, ct_grid : numpy.ndarray
+        Values (len(lam), len(beta)) [-].
+    smoothing : float
+        Penalty weight [-].
+
+    Returns
+    -------
+    tx, ty, c_cp, c_ct : numpy.ndarray
+        Full knot vectors and coefficients (lambda-major).
+    """
+    from scipy.interpolate import BSpline
+
+    lam = np.asarray(lam, float)
+    beta = np.asarray(beta, float)
+    tx = np.concatenate([[lam[0]] * 4, lam[1:-1], [lam[-1]] * 4])
+    ty = np.concatenate([[beta[0]] * 4, beta[1:-1], [beta[-1]] * 4])
+    bx = BSpline.design_matrix(lam, tx, 3).toarray()
+    by = BSpline.design_matrix(beta, ty, 3).toarray()
+    mx, my = bx.shape[1], by.shape[1]
+    basis = np.kron(bx, by)  # rows lambda-major, like np.ravel of the grid
+
+    def d2(m: int) -> np.ndarray:
+        d = np.zeros((m - 2, m))
+        for i in range(m - 2):
+            d[i, i : i + 3] = (1.0, -2.0, 1.0)
+        return d
+
+    dx, dy = d2(mx), d2(my)
+    pen = smoothing * (np.kron(dx.T @ dx, np.eye(my)) + np.kron(np.eye(mx), dy.T @ dy))
+    lhs = basis.T @ basis + pen
+    c_cp = np.linalg.solve(lhs, basis.T @ np.ravel(cp_grid))
+    c_ct = np.linalg.solve(lhs, basis.T @ np.ravel(ct_grid))
+    return tx, ty, c_cp, c_ct
+
+
+_SECTIONS = {
+    "pitch": re.compile(r"pitch", re.I),
+    "tsr": re.compile(r"tsr|tip.?speed", re.I),
+    "wind": re.compile(r"wind", re.I),
+    "cp": re.compile(r"power", re.I),
+    "ct": re.compile(r"thrust", re.I),
+    "cq": re.compile(r"torque", re.I),
+}
+
+
+def read_cp_ct_cq(path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Read a ``Cp_Ct_Cq`` rotor-performance text file.
+
+    Returns
+    -------
+    pitch_deg, tsr, cp, ct, cq : numpy.ndarray
+        Pitch vector [deg], TSR vector [-] and the (n_tsr, n_pitch) matrices.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise SurfaceError(f"Cp surface file not found: {p} (cp_model is 'wtftc' or a Cp_Ct_Cq file path)")
+    blocks: dict[str, list[list[float]]] = {}
+    current: str | None = None
+    order = ["pitch", "tsr", "cp", "ct", "cq"]
+    for ln, raw in enumerate(p.read_text().splitlines(), 1):
+        line = raw.strip()
+        if not line:
+            continue
+        if line.startswith("#"):
+            current = None
+            for key in ("pitch", "tsr", "wind", "cp", "ct", "cq"):  # order matters: 'pitch angle' vs 'power'
+                if _SECTIONS[key].search(line) and key not in blocks:
+                    current = key
+                    blocks[key] = []
+                    break
+            continue
+        try:
+            row = [float(x) for x in line.replace(",", " ").split()]
+        except ValueError as e:
+            raise SurfaceError(f"{p}:{ln}: not a row of numbers: {line[:60]!r}") from e
+        if current is None:  # headerless file: numeric blocks in the standard order
+            nxt = next((k for k in order if k not in blocks), None)
+            if nxt is None:
+                raise SurfaceError(f"{p}:{ln}: data after the Cq matrix")
+            current = nxt
+            blocks[current] = []
+        blocks[current].append(row)
+        if current in ("pitch", "tsr", "wind"):
+            current = None
+    missing = [k for k in ("pitch", "tsr", "cp", "ct") if k not in blocks]
+    if missing:
+        raise SurfaceError(f"{p}: missing section(s) {', '.join(missing)} (need pitch vector, TSR vector, Cp, Ct, Cq)")
+    pitch = np.array(blocks["pitch"][0])
+    tsr = np.array(blocks["tsr"][0])
+    mats = {}
+    for k in ("cp", "ct", "cq"):
+        if k not in blocks:
+            continue
+        m = np.array(blocks[k], dtype=float)
+        if m.shape != (tsr.size, pitch.size):
+            raise SurfaceError(
+                f"{p}: {k.upper()} matrix is {m.shape[0]}x{m.shape[1] if m.ndim == 2 else '?'}, "
+                f"expected {tsr.size} TSR rows x {pitch.size} pitch columns"
+            )
+        mats[k] = m
+    for name, vec in (("pitch", pitch), ("TSR", tsr)):
+        if vec.size < 4 or np.any(np.diff(vec) <= 0):
+            raise SurfaceError(f"{p}: the {name} vector must be strictly increasing with >= 4 entries")
+    cq = mats.get("cq", mats["cp"] / tsr[:, None])
+    return pitch, tsr, mats["cp"], mats["ct"], cq
+
+
+@lru_cache(maxsize=16)
+def _load_cached(model: str) -> CpSurface:
+    if model == "wtftc":
+        ref = resources.files("wtftc") / "data" / "cp_wtftc.npz"
+        with resources.as_file(ref) as f:
+            if not Path(f).is_file():
+                raise SurfaceError("the packaged surface wtftc/data/cp_wtftc.npz is missing; run tools/fit_cp.py")
+            return CpSurface.from_npz(f, name="wtftc")
+    pitch, tsr, cpm, ctm, _ = read_cp_ct_cq(model)
+    beta = np.radians(pitch)
+    tx, ty, ccp, cct = fit_spline_surface(tsr, beta, cpm, ctm, smoothing=1e-9)
+    return CpSurface.from_splines(tx, ty, ccp, cct, (tsr[0], tsr[-1]), (beta[0], beta[-1]), str(model))
+
+
+def load_surface(aero: Aerodynamics) -> CpSurface:
+    """The Cp/Ct surface named by ``aero.cp_model``.
+
+    ``"wtftc"`` is the project's fitted surface; anything else is a path to a
+    ``Cp_Ct_Cq`` text file. Raises :class:`SurfaceError` with the reason.
+    """
+    model = aero.cp_model
+    if model != "wtftc":
+        model = str(Path(model).expanduser().resolve())
+    return _load_cached(model)
+
+
+def beta_deg(beta: float) -> float:
+    """Helper: radians to degrees [deg]."""
+    return math.degrees(beta)
