@@ -1,0 +1,41 @@
+# AFTC: active fault-tolerant LPV controller, scheduled on the estimated wind and the diagnosed omega_n^2 (paper Sec. III-C)
+name: aftc
+type: lpv
+fault_tolerance: active
+weights:                           # paper Fig. 4, (25)-(27); values: design NOTES 3-4
+  k_S: 0.1                         # W_S = k_S/(s + eps_S) [-]
+  eps_S: 0.01                      # [rad/s]
+  k_M: 0.5                         # W_M gain [-]
+  omega_3p: null                   # [rad/s]; null = 3 * omega_r,nom
+  disturbance_gain_m_s: 1.0        # W_D gain [m/s]
+  noise_omega_g: 0.5               # [rad/s]
+  noise_omega_r: 0.025             # [rad/s]
+  noise_beta_deg: 0.2              # [deg]
+  noise_T_g: 90.0                  # [N m]
+scheduling:                        # paper Sec. III-A
+  wind_range_m_s: [18.0, 25.0]     # [m/s]
+  wind_rate_m_s2: [-2.0, 2.0]      # [m/s^2]
+  fault_range: [32.8329, 123.4321] # omega_n^2 [rad^2/s^2] = [5.73^2, 11.11^2]
+  fault_rate: [0.0, 0.0]           # [rad^2/s^3]
+lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works best
+solver:
+  name: clarabel
+  options: {}
+  norm_bound: 1.0e6
+  conditioning_resolve: true
+scaling:                           # per-unit state scaling, design NOTES 4
+  omega_r: 0.01                    # [rad/s]
+  omega_g: 1.0                     # [rad/s]
+  theta_delta: 4.0e-5              # [rad]
+  beta_deg: 1.0                    # [deg]
+  beta_dot_deg_s: 5.0              # [deg/s]
+  weight_states: 1.0               # [-]
+runtime:
+  wind_source: estimator
+  fault_source: estimator
+  discretization: tustin
+passive:                           # used by the PFTC only
+  gamma_f: 1.0
+  init: X
+  refine_iterations: 0
+  robust: false

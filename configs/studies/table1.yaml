@@ -1,0 +1,14 @@
+# Paper Table I: three controllers at 7 % and 15 % air, 5000 s each,
+# normalised to the AFTC at 7 % (brackets: to the AFTC at 15 %).
+name: table1
+description: "Sloth et al. (2010) Table I: AFTC, PFTC and reference PI at 7 % and 15 % air"
+turbine: sloth2010
+controllers: [aftc, pftc, reference]
+scenarios: [nominal7, fault15]
+seeds: 1                           # the paper shows one run per case
+root_seed: 2010                    # recorded with the results
+duration: 5000.0                   # [s], paper Sec. IV
+normalize: {controller: aftc, scenario: nominal7}
+secondary_normalize: {controller: aftc, scenario: fault15}
+decimation: 10                     # store 10 Hz of the 100 Hz run
+output_dir: results/table1

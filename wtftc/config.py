@@ -1,0 +1,1035 @@
+"""Configuration schema and loaders: turbines, scenarios, controllers, studies.
+
+One place for each setting. The plant, wind and scenario models live in
+:mod:`wtftc.params` (reused here, never duplicated); this module adds the
+controller and study models, the YAML loaders and the checks that need more
+than one field (unit slips, wind ranges, cross references).
+
+Names resolve against ``configs/{turbine,scenarios,controllers,studies}/NAME.yaml``
+on the search path: every folder in ``$WTFTC_CONFIG_DIR`` (``os.pathsep``
+separated), then ``./configs``, then the repository's ``configs``. A turbine
+or scenario file may start from a named preset (``preset: sloth2010``) and
+override only some fields; a study may give its turbine as a name or as
+such a mapping.
+
+Every problem is collected and raised together as one
+:class:`wtftc.errors.ConfigError`, one line each:
+``file:line: dotted.key: what is wrong (got X; expected ...)``.
+
+References
+----------
+.. [1] C. Sloth, T. Esbensen, J. Stoustrup, "Active and passive fault-tolerant
+   LPV control of wind turbines", ACC 2010.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import math
+import os
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, BeforeValidator, Field, ValidationError, model_validator
+
+from wtftc.errors import ConfigError
+from wtftc.params import Frozen, Scenario, Turbine
+from wtftc.yamlio import LineDict, load_yaml, origin_of
+
+__all__ = [
+    "KINDS",
+    "WIND_VALID_RANGE_M_S",
+    "ReferenceControllerConfig",
+    "LPVWeights",
+    "LPVScheduling",
+    "LPVLyapunov",
+    "LPVSolver",
+    "LPVScaling",
+    "LPVRuntime",
+    "LPVPassive",
+    "LPVControllerConfig",
+    "ControllerConfig",
+    "CaseRef",
+    "StudySpec",
+    "Study",
+    "ValidationResult",
+    "search_path",
+    "available",
+    "resolve",
+    "load_turbine",
+    "load_scenario",
+    "load_controller",
+    "load_study",
+    "load_any",
+    "validate_files",
+    "show_config",
+    "digest",
+    "schema_rows",
+]
+
+# Wind speeds the aerodynamic surface is trusted at [m/s]. Conservative: the
+# benchmark Cp table spans lambda in [1, 13], i.e. 7.5..98 m/s at rated rotor
+# speed; 3..40 m/s also bounds the turbulent excursions our runs see.
+WIND_VALID_RANGE_M_S: tuple[float, float] = (3.0, 40.0)
+
+# kind -> folder under configs/
+KINDS: dict[str, str] = {
+    "turbine": "turbine",
+    "scenario": "scenarios",
+    "controller": "controllers",
+    "study": "studies",
+}
+_REPO_CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def _pair(v: Any) -> Any:
+    """YAML gives lists; ranges are stored as tuples."""
+    return tuple(v) if isinstance(v, list) else v
+
+
+Pair = Annotated[tuple[float, float], BeforeValidator(_pair)]
+
+
+# --------------------------------------------------------------------------- controllers
+
+
+class ReferenceControllerConfig(Frozen):
+    """The reference gain-scheduled PI pitch controller (paper Sec. IV)."""
+
+    name: str = Field("reference", description="label in results")
+    type: Literal["reference"] = "reference"
+    kp: float = Field(4.0, gt=0, le=1000, description="proportional gain [deg/(rad/s)] on omega_g error; our tuning")
+    ki: float = Field(1.0, ge=0, le=1000, description="integral gain [deg/(rad/s)/s]; our tuning")
+    scheduled: bool = Field(False, description="scale the gains with the aerodynamic sensitivity dT_a/dbeta")
+    schedule_reference_wind_m_s: float = Field(
+        18.0, gt=0, lt=60, description="wind [m/s] at which the scheduled gains equal kp, ki; our choice (low end of full load)"
+    )
+
+
+class LPVWeights(Frozen):
+    """Performance and noise weights, paper Fig. 4 and (25)-(27)."""
+
+    k_S: float = Field(0.1, gt=0, description="W_S = k_S/(s + eps_S) gain [-] on omega_g,e; NOTES 3 trial value")
+    eps_S: float = Field(0.01, gt=0, le=1.0, description="W_S pole eps_S [rad/s] (replaces the paper's integrator); NOTES 3")
+    k_M: float = Field(0.5, gt=0, description="W_M = k_M s/(s/(10 omega_3p)+1) gain [-] on beta_ref; NOTES 3 trial value")
+    omega_3p: float | None = Field(
+        None, gt=0, description="3P frequency omega_3P [rad/s]; None: 3 * omega_r,nom from the turbine (paper (26))"
+    )
+    disturbance_gain_m_s: float = Field(1.0, gt=0, description="W_D static gain [m/s] on the wind disturbance; NOTES 4 trial")
+    noise_omega_g: float = Field(0.5, gt=0, description="W_N on measured omega_g [rad/s]; NOTES 4 trial value")
+    noise_omega_r: float = Field(0.025, gt=0, description="W_N on measured omega_r [rad/s]; our choice: sensor std, paper II-E")
+    noise_beta_deg: float = Field(0.2, gt=0, description="W_N on measured pitch [deg]; our choice: sensor std, paper II-E")
+    noise_T_g: float = Field(90.0, gt=0, description="W_N on measured T_g [N m]; our choice: sensor std, paper II-E")
+
+
+class LPVScheduling(Frozen):
+    """Scheduling-parameter box and rate box, paper Sec. III-A."""
+
+    wind_range_m_s: Pair = Field((18.0, 25.0), description="theta_op = v range [m/s], paper IV (full load)")
+    wind_rate_m_s2: Pair = Field((-2.0, 2.0), description="dv/dt bounds [m/s^2]; NOTES 2")
+    fault_range: Pair = Field(
+        (5.73**2, 11.11**2), description="theta_f = omega_n^2 range [rad^2/s^2], paper II-F (omega_n,ha^2, omega_n,0^2)"
+    )
+    fault_rate: Pair = Field((0.0, 0.0), description="d theta_f/dt bounds [rad^2/s^3]; paper: 0 (slow fault)")
+
+    @model_validator(mode="after")
+    def _check(self) -> LPVScheduling:
+        problems = []
+        for key in ("wind_range_m_s", "fault_range"):
+            lo, hi = getattr(self, key)
+            if not lo < hi:
+                problems.append(f"{key} must be increasing (got [{lo}, {hi}])")
+        for key in ("wind_rate_m_s2", "fault_rate"):
+            lo, hi = getattr(self, key)
+            if not lo <= 0.0 <= hi:
+                problems.append(f"{key} must contain 0 (got [{lo}, {hi}]; expected lower <= 0 <= upper)")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+
+class LPVLyapunov(Frozen):
+    """Parameter dependence of the Lyapunov matrices, paper Theorem 2."""
+
+    X: Literal["constant", "affine"] = Field("constant", description="X(theta); paper: constant works best")
+    Y: Literal["constant", "affine"] = Field("affine", description="Y(theta); paper: affine")
+
+
+class LPVSolver(Frozen):
+    """SDP solver settings (cvxpy)."""
+
+    name: Literal["clarabel", "cvxopt"] = Field("clarabel", description="cvxpy solver")
+    options: dict[str, Any] = Field(default_factory=dict, description="passed to the solver as keyword arguments")
+    norm_bound: float = Field(1e6, gt=0, description="bound on ||X||, ||Y|| [-] (scaled); NOTES 4")
+    conditioning_resolve: bool = Field(True, description="re-solve to improve cond(I - X Y); NOTES 4")
+
+
+class LPVScaling(Frozen):
+    """Per-unit state scaling before synthesis (typical deviations), NOTES 4."""
+
+    omega_r: float = Field(0.01, gt=0, description="rotor speed scale [rad/s]")
+    omega_g: float = Field(1.0, gt=0, description="generator speed scale [rad/s]")
+    theta_delta: float = Field(4e-5, gt=0, description="drive-train torsion scale [rad]")
+    beta_deg: float = Field(1.0, gt=0, description="pitch scale [deg]")
+    beta_dot_deg_s: float = Field(5.0, gt=0, description="pitch rate scale [deg/s]")
+    weight_states: float = Field(1.0, gt=0, description="weight-filter state scale [-]")
+
+
+class LPVRuntime(Frozen):
+    """How the controller runs in the loop."""
+
+    wind_source: Literal["estimator", "oracle"] = Field("estimator", description="theta_op from the wind estimator or the true wind")
+    fault_source: Literal["estimator", "oracle"] = Field("estimator", description="theta_f from the fault estimator or the truth (AFTC only)")
+    discretization: Literal["tustin", "zoh"] = Field("tustin", description="continuous controller -> 100 Hz; our choice")
+
+
+class LPVPassive(Frozen):
+    """PFTC (reliable control) settings, paper Sec. III-D."""
+
+    gamma_f: float = Field(1.0, gt=0, description="performance bound at the faulty vertex [-], paper: 1")
+    init: Literal["X", "Y"] = Field("X", description="which Lyapunov matrix the two-step method fixes first, paper (20)")
+    refine_iterations: int = Field(0, ge=0, le=100, description="extra alternating (X, Y) iterations; 0: paper's method")
+    robust: bool = Field(False, description="design for the fault as unmeasured Delta over the whole range")
+
+
+class LPVControllerConfig(Frozen):
+    """An LPV controller: AFTC (fault measured) or PFTC (fault unmeasured)."""
+
+    name: str = Field("aftc", description="label in results; also the cache file results/controllers/NAME.h5")
+    type: Literal["lpv"] = "lpv"
+    fault_tolerance: Literal["active", "passive"] = Field(description="AFTC: active; PFTC: passive (required)")
+    weights: LPVWeights = LPVWeights()
+    scheduling: LPVScheduling = LPVScheduling()
+    lyapunov: LPVLyapunov = LPVLyapunov()
+    solver: LPVSolver = LPVSolver()
+    scaling: LPVScaling = LPVScaling()
+    runtime: LPVRuntime = LPVRuntime()
+    passive: LPVPassive = LPVPassive()
+
+
+ControllerConfig = Annotated[ReferenceControllerConfig | LPVControllerConfig, Field(discriminator="type")]
+_CONTROLLER_TYPES: dict[str, type[BaseModel]] = {
+    "reference": ReferenceControllerConfig,
+    "lpv": LPVControllerConfig,
+}
+
+
+# --------------------------------------------------------------------------- studies
+
+
+class CaseRef(Frozen):
+    """One (controller, scenario) case, e.g. the one that normalises a table."""
+
+    controller: str = Field(description="controller name (in the study's controllers)")
+    scenario: str = Field(description="scenario name (in the study's scenarios)")
+
+
+class StudySpec(Frozen):
+    """A study file as written: names, resolved by :func:`load_study`."""
+
+    name: str = Field("table1", description="study name; results go to results/NAME")
+    description: str = ""
+    turbine: str | dict[str, Any] = Field("sloth2010", description="turbine preset name, or a mapping {preset: NAME, ...overrides}")
+    controllers: Annotated[list[str], Field(min_length=1)] = Field(description="controller names")
+    scenarios: Annotated[list[str], Field(min_length=1)] = Field(description="scenario names")
+    seeds: int = Field(1, ge=1, le=10000, description="number of seeds per case [-]")
+    root_seed: int = Field(2010, ge=0, description="root of numpy.random.SeedSequence [-], recorded with the results")
+    duration: float | None = Field(None, gt=0, le=1e6, description="simulated time [s]; overrides every scenario's duration")
+    normalize: CaseRef = Field(CaseRef(controller="aftc", scenario="nominal7"), description="case = 1.00 in the table; paper Table I")
+    secondary_normalize: CaseRef | None = Field(
+        CaseRef(controller="aftc", scenario="fault15"), description="case for the bracketed ratios; paper Table I"
+    )
+    mean_wind_levels_m_s: list[float] | None = Field(None, description="constant mean winds [m/s] to sweep instead of the scenarios' profiles")
+    decimation: int = Field(10, ge=1, le=100000, description="store every N-th sample [-]")
+    output_dir: str | None = Field(None, description="results folder; default results/NAME")
+
+
+class Study(Frozen):
+    """A resolved study: every name replaced by its validated config.
+
+    ``scenarios`` already carry ``duration`` when the study overrides it.
+    """
+
+    name: str
+    description: str = ""
+    turbine: Turbine
+    controllers: dict[str, ControllerConfig]
+    scenarios: dict[str, Scenario]
+    seeds: int
+    root_seed: int
+    duration: float | None
+    normalize: CaseRef
+    secondary_normalize: CaseRef | None
+    mean_wind_levels_m_s: list[float] | None = None
+    decimation: int = 10
+    output_dir: str
+    source: str | None = Field(None, description="file the study was read from")
+
+
+# --------------------------------------------------------------------------- search path
+
+
+def search_path() -> list[Path]:
+    """Config folders, first match wins: $WTFTC_CONFIG_DIR, ./configs, the repo's configs."""
+    dirs: list[Path] = []
+    env = os.environ.get("WTFTC_CONFIG_DIR")
+    if env:
+        dirs += [Path(p) for p in env.split(os.pathsep) if p]
+    dirs.append(Path.cwd() / "configs")
+    dirs.append(_REPO_CONFIGS)
+    out: list[Path] = []
+    for d in dirs:
+        r = d.resolve()
+        if r not in out:
+            out.append(r)
+    return out
+
+
+def available(kind: str) -> list[str]:
+    """Names of the ``kind`` configs on the search path, sorted."""
+    names: set[str] = set()
+    for d in search_path():
+        sub = d / KINDS[kind]
+        if sub.is_dir():
+            names.update(p.stem for p in sub.glob("*.yaml"))
+    return sorted(names)
+
+
+def _looks_like_path(s: str) -> bool:
+    return s.endswith((".yaml", ".yml")) or "/" in s or os.sep in s
+
+
+def _unknown_name(kind: str, name: str) -> str:
+    valid = available(kind)
+    close = difflib.get_close_matches(name, valid, n=1, cutoff=0.6)
+    hint = f"did you mean '{close[0]}'? " if close else ""
+    return f"unknown {kind} '{name}' ({hint}expected one of: {', '.join(valid) or '(none found)'})"
+
+
+def resolve(kind: str, name_or_path: str | Path) -> Path:
+    """Path of a config given by name (``fault15``) or by path.
+
+    Raises
+    ------
+    ConfigError
+        Unknown name (lists the valid ones) or missing file.
+    """
+    s = str(name_or_path)
+    if isinstance(name_or_path, Path) or _looks_like_path(s) or Path(s).is_file():
+        p = Path(s)
+        if not p.exists():
+            raise ConfigError([f"{s}: file not found"])
+        return p
+    for d in search_path():
+        p = d / KINDS[kind] / f"{s}.yaml"
+        if p.is_file():
+            return p
+    raise ConfigError([f"{kind} '{s}': {_unknown_name(kind, s)}"])
+
+
+# --------------------------------------------------------------------------- error formatting
+
+
+def _dotted(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for k in loc:
+        if isinstance(k, int):
+            out += f"[{k}]"
+        else:
+            out += ("." if out else "") + str(k)
+    return out or "(top level)"
+
+
+def _where(data: Any, loc: tuple[Any, ...], fallback: str) -> str:
+    o = origin_of(data, loc)
+    return f"{o[0]}:{o[1]}" if o else fallback
+
+
+def _unwrap(ann: Any) -> list[Any]:
+    """Candidate classes inside Optional / Annotated / list / dict / union annotations."""
+    origin = typing.get_origin(ann)
+    if origin is Annotated:
+        return _unwrap(typing.get_args(ann)[0])
+    if origin in (typing.Union, types.UnionType):
+        return [c for a in typing.get_args(ann) for c in _unwrap(a)]
+    if origin in (list, tuple):
+        return [c for a in typing.get_args(ann) for c in _unwrap(a)]
+    return [ann]
+
+
+def _model_at(model: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] | None:
+    """The model class that holds the key at ``loc`` (``loc`` excludes that key)."""
+    cur: type[BaseModel] | None = model
+    for key in loc:
+        if isinstance(key, int) or cur is None:
+            continue
+        f = cur.model_fields.get(key)
+        if f is None:
+            return None
+        subs = [c for c in _unwrap(f.annotation) if isinstance(c, type) and issubclass(c, BaseModel)]
+        cur = subs[0] if subs else None
+    return cur
+
+
+def _field_info(model: type[BaseModel], loc: tuple[Any, ...]):
+    parent = _model_at(model, tuple(k for k in loc[:-1]))
+    if parent is None or not loc or not isinstance(loc[-1], str):
+        return None
+    return parent.model_fields.get(loc[-1])
+
+
+def _got(value: Any) -> str:
+    if isinstance(value, (dict, list)):
+        s = json.dumps(value, default=str)
+        return s if len(s) <= 60 else s[:57] + "..."
+    if isinstance(value, str):
+        return repr(value)
+    return repr(value)
+
+
+_BOUND_WORDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
+_TYPE_WORDS = {
+    "float_type": "a number",
+    "float_parsing": "a number",
+    "int_type": "a whole number",
+    "int_parsing": "a whole number",
+    "int_from_float": "a whole number",
+    "bool_type": "true or false",
+    "bool_parsing": "true or false",
+    "string_type": "a string",
+    "list_type": "a list",
+    "tuple_type": "a list of two numbers",
+    "dict_type": "a mapping",
+    "model_type": "a mapping of keys",
+    "model_attributes_type": "a mapping of keys",
+}
+
+
+def _slip_hint(key: str, value: Any) -> str:
+    """Extra hint when a bound error looks like a unit mix-up."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return ""
+    if key == "efficiency" and 1 < value <= 100:
+        return f"; looks like percent: give a fraction, {value / 100:g}"
+    if key.endswith("_hz") and value > 5:
+        return f"; looks like rad/s: {value:g} rad/s = {value / (2 * math.pi):.3g} Hz"
+    if key.endswith("_pct") and value > 100:
+        return "; percent must lie in [0, 100]"
+    return ""
+
+
+def _format(err: dict[str, Any], model: type[BaseModel], data: Any, prefix: tuple[Any, ...], fallback: str) -> str:
+    loc = tuple(err["loc"])
+    full = prefix + loc
+    where = _where(data, loc, fallback)
+    key = _dotted(full)
+    typ = err["type"]
+    value = err.get("input")
+    if typ == "extra_forbidden":
+        parent = _model_at(model, loc[:-1])
+        valid = sorted(parent.model_fields) if parent is not None else []
+        name = str(loc[-1])
+        close = difflib.get_close_matches(name, valid, n=1, cutoff=0.5)
+        if not close:
+            close = [v for v in valid if v.lower() == name.lower()]
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        return f"{where}: {key}: unknown key ({hint}expected one of: {', '.join(valid)})"
+    if typ == "missing":
+        return f"{where}: {key}: missing required key"
+    fi = _field_info(model, loc)
+    desc = f" [{fi.description}]" if fi is not None and fi.description else ""
+    if typ in _BOUND_WORDS:
+        bound = next(iter(err.get("ctx", {}).values()), "?")
+        hint = _slip_hint(str(loc[-1]), value)
+        return f"{where}: {key}: out of range (got {_got(value)}; expected {_BOUND_WORDS[typ]} {bound}{hint}){desc}"
+    if typ == "literal_error":
+        return f"{where}: {key}: invalid value (got {_got(value)}; expected {err['ctx']['expected']})"
+    if typ in _TYPE_WORDS:
+        return f"{where}: {key}: wrong type (got {_got(value)}, a {type(value).__name__}; expected {_TYPE_WORDS[typ]}){desc}"
+    if typ in ("too_short", "too_long"):
+        return f"{where}: {key}: {err['msg'].lower()} (got {_got(value)})"
+    msg = err["msg"].removeprefix("Value error, ")
+    if typ == "value_error":
+        return f"{where}: {key}: {msg} (got {_got(value)})"
+    return f"{where}: {key}: {msg} (got {_got(value)})"
+
+
+def _nonfinite(data: Any, loc: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
+    """Key paths of inf / nan values."""
+    out: list[tuple[Any, ...]] = []
+    if isinstance(data, dict):
+        for k, v in data.items():
+            out += _nonfinite(v, loc + (k,))
+    elif isinstance(data, list):
+        for i, v in enumerate(data):
+            out += _nonfinite(v, loc + (i,))
+    elif isinstance(data, float) and not math.isfinite(data):
+        out.append(loc)
+    return out
+
+
+def _validate(
+    model: type[BaseModel], data: Any, *, prefix: tuple[Any, ...] = (), fallback: str = "<config>"
+) -> tuple[Any, list[str]]:
+    """Validate ``data`` against ``model``; return (instance or None, problem lines)."""
+    problems: list[str] = []
+    bad = _nonfinite(data)
+    for loc in bad:
+        problems.append(
+            f"{_where(data, loc, fallback)}: {_dotted(prefix + loc)}: not a finite number "
+            f"(got {_got(origin_value(data, loc))}; expected a finite number)"
+        )
+    try:
+        return model.model_validate(data, strict=True), problems
+    except ValidationError as exc:
+        for err in exc.errors():
+            loc = tuple(err["loc"])
+            if any(loc[: len(b)] == b for b in bad):
+                continue
+            problems.append(_format(err, model, data, prefix, fallback))
+        return None, problems
+
+
+def origin_value(data: Any, loc: tuple[Any, ...]) -> Any:
+    node = data
+    for k in loc:
+        node = node[k]
+    return node
+
+
+# --------------------------------------------------------------------------- merging and presets
+
+
+def _merge(base: LineDict, over: LineDict) -> LineDict:
+    """Deep merge ``over`` onto ``base``, keeping each key's own origin."""
+    out = LineDict(source=over.source, line=over.line)
+    for k, v in base.items():
+        out[k] = v
+        out.origins[k] = base.origins.get(k, (base.source, base.line))
+    for k, v in over.items():
+        if isinstance(v, LineDict) and isinstance(out.get(k), LineDict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+        out.origins[k] = over.origins.get(k, (over.source, over.line))
+    return out
+
+
+def _with_preset(kind: str, data: LineDict, chain: tuple[str, ...] = ()) -> tuple[LineDict, list[str]]:
+    """Apply ``preset: NAME`` (recursively); return the merged mapping and problems."""
+    if "preset" not in data:
+        return data, []
+    preset = data["preset"]
+    where = _where(data, ("preset",), data.source)
+    rest = LineDict(source=data.source, line=data.line)
+    for k, v in data.items():
+        if k != "preset":
+            rest[k] = v
+            rest.origins[k] = data.origins[k]
+    if not isinstance(preset, str):
+        return rest, [f"{where}: preset: wrong type (got {_got(preset)}; expected a {kind} name)"]
+    if preset in chain:
+        return rest, [f"{where}: preset: circular preset chain ({' -> '.join(chain + (preset,))})"]
+    try:
+        base = load_yaml(resolve(kind, preset))
+    except ConfigError as exc:
+        return rest, [f"{where}: preset: {p}" if p.startswith(f"{kind} '") else p for p in exc.problems]
+    base, problems = _with_preset(kind, base, chain + (preset,))
+    return _merge(base, rest), problems
+
+
+def _default_name(data: LineDict, source: str) -> None:
+    if "name" not in data and source.endswith((".yaml", ".yml")):
+        data["name"] = Path(source).stem
+        data.origins["name"] = (source, data.line)
+
+
+# --------------------------------------------------------------------------- semantic checks
+
+
+def _check_wind(value: float, where: str, key: str) -> str | None:
+    lo, hi = WIND_VALID_RANGE_M_S
+    if not lo <= value <= hi:
+        return (
+            f"{where}: {key}: wind outside the aerodynamic surface's validity "
+            f"(got {value:g} m/s; expected {lo:g}..{hi:g} m/s)"
+        )
+    return None
+
+
+def _turbine_checks(t: Turbine, data: Any, prefix: tuple[Any, ...], fb: str) -> list[str]:
+    out: list[str] = []
+
+    def at(*loc: Any) -> tuple[str, str]:
+        return _where(data, loc, fb), _dotted(prefix + loc)
+
+    p = t.pitch
+    if p.rate_limit_deg_s < 1.0:
+        w, k = at("pitch", "rate_limit_deg_s")
+        out.append(
+            f"{w}: {k}: likely unit slip: this key is in deg/s, and {p.rate_limit_deg_s:g} deg/s is "
+            f"implausibly slow; {p.rate_limit_deg_s:g} rad/s would be "
+            f"{math.degrees(p.rate_limit_deg_s):.3g} deg/s (got {p.rate_limit_deg_s:g}; expected >= 1 deg/s, paper: 10)"
+        )
+    for key in ("natural_frequency_fault_free", "natural_frequency_high_air"):
+        v = getattr(p, key)
+        if v < 2.5:
+            w, k = at("pitch", key)
+            out.append(
+                f"{w}: {k}: likely unit slip: this key is in rad/s; {v:g} looks like Hz "
+                f"({v:g} Hz = {2 * math.pi * v:.3g} rad/s) (got {v:g}; expected >= 2.5 rad/s, paper: 11.11 / 5.73)"
+            )
+    if p.natural_frequency_high_air >= p.natural_frequency_fault_free:
+        w, k = at("pitch", "natural_frequency_high_air")
+        out.append(
+            f"{w}: {k}: must be below natural_frequency_fault_free (air makes the actuator slower) "
+            f"(got {p.natural_frequency_high_air:g} >= {p.natural_frequency_fault_free:g})"
+        )
+    if p.max_angle_deg < 2.0:
+        w, k = at("pitch", "max_angle_deg")
+        out.append(
+            f"{w}: {k}: likely unit slip: this key is in degrees; {p.max_angle_deg:g} looks like rad "
+            f"({math.degrees(p.max_angle_deg):.3g} deg) (got {p.max_angle_deg:g}; expected a few tens of degrees, benchmark: 90)"
+        )
+    g = t.generator
+    if g.rated_speed > 500:
+        w, k = at("generator", "rated_speed")
+        out.append(
+            f"{w}: {k}: likely unit slip: this key is in rad/s; {g.rated_speed:g} looks like rpm "
+            f"({g.rated_speed:g} rpm = {g.rated_speed * math.pi / 30:.4g} rad/s) (got {g.rated_speed:g}; expected ~162 rad/s)"
+        )
+    elif g.rated_speed < 20:
+        w, k = at("generator", "rated_speed")
+        out.append(
+            f"{w}: {k}: likely the rotor speed: this is the generator speed omega_g = N_g*omega_r [rad/s] "
+            f"(got {g.rated_speed:g}; expected ~162 rad/s = 95 x 1.705)"
+        )
+    if t.converter.max_torque < g.rated_torque:
+        w, k = at("converter", "max_torque")
+        out.append(
+            f"{w}: {k}: below the rated torque P_g,nom/(eta_g*omega_g,nom) = {g.rated_torque:.4g} N m "
+            f"(got {t.converter.max_torque:g}; expected >= {g.rated_torque:.4g}; it is in N m, not kN m)"
+        )
+    return out
+
+
+def _scenario_checks(s: Scenario, data: Any, prefix: tuple[Any, ...], fb: str) -> list[str]:
+    out: list[str] = []
+
+    def at(*loc: Any) -> tuple[str, str]:
+        return _where(data, loc, fb), _dotted(prefix + loc)
+
+    m = s.wind.mean
+    if m.kind == "constant":
+        w, k = at("wind", "mean", "speed")
+        if (msg := _check_wind(m.speed, w, k)) is not None:
+            out.append(msg)
+    elif m.kind == "piecewise_linear":
+        for i, v in enumerate(m.speeds):
+            w, k = at("wind", "mean", "speeds", i)
+            if (msg := _check_wind(v, w, k)) is not None:
+                out.append(msg)
+    elif m.kind == "csv" and m.file and not Path(m.file).is_file():
+        w, k = at("wind", "mean", "file")
+        out.append(f"{w}: {k}: file not found (got '{m.file}')")
+    timelines = [(("air_content",), s.air_content)]
+    if s.air_content_per_blade is not None:
+        timelines = [(("air_content_per_blade", i), a) for i, a in enumerate(s.air_content_per_blade)]
+    for loc, a in timelines:
+        for key in ("value_pct", "before_pct"):
+            v = getattr(a, key)
+            if v is not None and 0 < v < 1:
+                w, k = at(*loc, key)
+                out.append(
+                    f"{w}: {k}: likely unit slip: this key is in percent; {v:g} looks like a fraction "
+                    f"({v * 100:g} %) (got {v:g}; expected e.g. 7 or 15; use value_alpha for alpha in [0, 1])"
+                )
+        for key in ("t_s", "t1_s", "t2_s"):
+            v = getattr(a, key)
+            if v is not None and v > s.duration:
+                w, k = at(*loc, key)
+                out.append(f"{w}: {k}: after the end of the run (got {v:g} s; expected <= duration = {s.duration:g} s)")
+    return out
+
+
+def _controller_checks(c: Any, data: Any, prefix: tuple[Any, ...], fb: str) -> list[str]:
+    out: list[str] = []
+
+    def at(*loc: Any) -> tuple[str, str]:
+        return _where(data, loc, fb), _dotted(prefix + loc)
+
+    if isinstance(c, ReferenceControllerConfig):
+        if c.kp < 0.2:
+            w, k = at("kp")
+            out.append(
+                f"{w}: {k}: likely unit slip: this key is in deg/(rad/s); {c.kp:g} looks like rad/(rad/s) "
+                f"(= {math.degrees(c.kp):.3g} deg/(rad/s)) (got {c.kp:g}; expected >= 0.2, default 4)"
+            )
+        w, k = at("schedule_reference_wind_m_s")
+        if (msg := _check_wind(c.schedule_reference_wind_m_s, w, k)) is not None:
+            out.append(msg)
+        return out
+    sch = c.scheduling
+    for i, v in enumerate(sch.wind_range_m_s):
+        w, k = at("scheduling", "wind_range_m_s", i)
+        if (msg := _check_wind(v, w, k)) is not None:
+            out.append(msg)
+    hi = sch.fault_range[1]
+    if hi < 15.0:
+        w, k = at("scheduling", "fault_range")
+        out.append(
+            f"{w}: {k}: likely unit slip: theta_f = omega_n^2 [rad^2/s^2]; [{sch.fault_range[0]:g}, {hi:g}] "
+            f"looks like omega_n [rad/s] (squared: [{sch.fault_range[0] ** 2:.4g}, {hi**2:.4g}]) "
+            f"(expected ~[32.83, 123.4])"
+        )
+    o3 = c.weights.omega_3p
+    if o3 is not None and o3 < 2.0:
+        w, k = at("weights", "omega_3p")
+        out.append(
+            f"{w}: {k}: likely unit slip: this key is in rad/s; {o3:g} looks like Hz "
+            f"({o3:g} Hz = {2 * math.pi * o3:.3g} rad/s) (got {o3:g}; expected ~5.1 rad/s = 3*omega_r,nom)"
+        )
+    elif o3 is not None and o3 > 20.0:
+        w, k = at("weights", "omega_3p")
+        out.append(
+            f"{w}: {k}: likely unit slip: this key is in rad/s; {o3:g} looks like rpm "
+            f"({o3:g} rpm = {o3 * math.pi / 30:.3g} rad/s) (got {o3:g}; expected ~5.1 rad/s = 3*omega_r,nom)"
+        )
+    return out
+
+
+# --------------------------------------------------------------------------- builders
+
+
+def _build_turbine(data: LineDict, *, prefix: tuple[Any, ...] = ()) -> tuple[Turbine | None, list[str]]:
+    merged, problems = _with_preset("turbine", data)
+    _default_name(merged, data.source)
+    t, p2 = _validate(Turbine, merged, prefix=prefix, fallback=data.source)
+    problems += p2
+    if t is not None:
+        problems += _turbine_checks(t, merged, prefix, data.source)
+    return t, problems
+
+
+def _build_scenario(data: LineDict) -> tuple[Scenario | None, list[str]]:
+    merged, problems = _with_preset("scenario", data)
+    _default_name(merged, data.source)
+    s, p2 = _validate(Scenario, merged, fallback=data.source)
+    problems += p2
+    if s is not None:
+        problems += _scenario_checks(s, merged, (), data.source)
+    return s, problems
+
+
+def _build_controller(data: LineDict) -> tuple[Any, list[str]]:
+    _default_name(data, data.source)
+    where = _where(data, ("type",), data.source)
+    typ = data.get("type")
+    valid = ", ".join(f"'{t}'" for t in _CONTROLLER_TYPES)
+    if "type" not in data:
+        return None, [f"{where}: type: missing required key (expected one of: {valid})"]
+    if typ not in _CONTROLLER_TYPES:
+        close = difflib.get_close_matches(str(typ), list(_CONTROLLER_TYPES), n=1)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        return None, [f"{where}: type: unknown controller type (got {_got(typ)}; {hint}expected one of: {valid})"]
+    model = _CONTROLLER_TYPES[typ]
+    c, problems = _validate(model, data, fallback=data.source)
+    if c is not None:
+        problems += _controller_checks(c, data, (), data.source)
+    return c, problems
+
+
+def _build_study(data: LineDict) -> tuple[Study | None, list[str]]:
+    _default_name(data, data.source)
+    src = data.source
+    spec, problems = _validate(StudySpec, data, fallback=src)
+    if spec is None:
+        return None, problems
+
+    # turbine: a name or {preset: NAME, overrides}
+    turbine: Turbine | None = None
+    if isinstance(spec.turbine, str):
+        tdata = _load_ref("turbine", spec.turbine, data, ("turbine",), problems)
+        if tdata is not None:
+            turbine, p = _build_turbine(tdata)
+            problems += p
+    else:
+        tdata = data["turbine"]
+        if "preset" not in tdata:
+            tdata = _merge(LineDict({"preset": "sloth2010"}, source=src, line=tdata.line), tdata)
+            tdata.origins["preset"] = (src, tdata.line)
+        turbine, p = _build_turbine(tdata, prefix=("turbine",))
+        problems += p
+
+    def resolve_list(kind: str, key: str, builder) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        names = getattr(spec, key)
+        for i, name in enumerate(names):
+            if name in out:
+                problems.append(f"{_where(data, (key, i), src)}: {key}[{i}]: duplicate name (got '{name}'; expected each once)")
+                continue
+            rdata = _load_ref(kind, name, data, (key, i), problems)
+            if rdata is None:
+                continue
+            obj, p = builder(rdata)
+            problems.extend(p)
+            if obj is not None:
+                out[name] = obj
+        return out
+
+    controllers = resolve_list("controller", "controllers", _build_controller)
+    scenarios = resolve_list("scenario", "scenarios", _build_scenario)
+    if spec.duration is not None:
+        scenarios = {k: v.model_copy(update={"duration": spec.duration}) for k, v in scenarios.items()}
+        for name, s in scenarios.items():
+            for a in s.blade_air_content():
+                late = [t for t in (a.t_s, a.t1_s, a.t2_s) if t is not None and t > spec.duration]
+                if late:
+                    problems.append(
+                        f"{_where(data, ('duration',), src)}: duration: ends before scenario '{name}' changes "
+                        f"its air content (got {spec.duration:g} s; expected >= {max(late):g} s)"
+                    )
+                    break
+    for key in ("normalize", "secondary_normalize"):
+        ref = getattr(spec, key)
+        if ref is None:
+            continue
+        if ref.controller not in spec.controllers:
+            problems.append(
+                f"{_where(data, (key, 'controller'), src)}: {key}.controller: not in this study's controllers "
+                f"(got '{ref.controller}'; expected one of: {', '.join(spec.controllers)})"
+            )
+        if ref.scenario not in spec.scenarios:
+            problems.append(
+                f"{_where(data, (key, 'scenario'), src)}: {key}.scenario: not in this study's scenarios "
+                f"(got '{ref.scenario}'; expected one of: {', '.join(spec.scenarios)})"
+            )
+    for i, v in enumerate(spec.mean_wind_levels_m_s or []):
+        if (msg := _check_wind(v, _where(data, ("mean_wind_levels_m_s", i), src), f"mean_wind_levels_m_s[{i}]")) is not None:
+            problems.append(msg)
+    if problems or turbine is None:
+        return None, problems
+    study = Study(
+        name=spec.name,
+        description=spec.description,
+        turbine=turbine,
+        controllers=controllers,
+        scenarios=scenarios,
+        seeds=spec.seeds,
+        root_seed=spec.root_seed,
+        duration=spec.duration,
+        normalize=spec.normalize,
+        secondary_normalize=spec.secondary_normalize,
+        mean_wind_levels_m_s=spec.mean_wind_levels_m_s,
+        decimation=spec.decimation,
+        output_dir=spec.output_dir or f"results/{spec.name}",
+        source=src,
+    )
+    return study, problems
+
+
+def _load_ref(kind: str, name: str, data: LineDict, loc: tuple[Any, ...], problems: list[str]) -> LineDict | None:
+    """Load a referenced config; on failure append problems located at ``loc``."""
+    where = _where(data, loc, data.source)
+    try:
+        return load_yaml(resolve(kind, name))
+    except ConfigError as exc:
+        for p in exc.problems:
+            if p.startswith(f"{kind} '"):
+                p = f"{where}: {_dotted(loc)}: " + p.split(": ", 1)[1]
+            problems.append(p)
+        return None
+
+
+_BUILDERS = {
+    "turbine": _build_turbine,
+    "scenario": _build_scenario,
+    "controller": _build_controller,
+    "study": _build_study,
+}
+
+
+def _load(kind: str, name_or_path: str | Path) -> Any:
+    data = load_yaml(resolve(kind, name_or_path))
+    obj, problems = _BUILDERS[kind](data)
+    if problems:
+        raise ConfigError(problems)
+    return obj
+
+
+def load_turbine(name_or_path: str | Path) -> Turbine:
+    """Load a turbine by preset name (``sloth2010``) or YAML path.
+
+    Raises
+    ------
+    ConfigError
+        With every problem found, one line each.
+    """
+    return _load("turbine", name_or_path)
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a scenario by name (``fault15``) or YAML path. Raises ConfigError."""
+    return _load("scenario", name_or_path)
+
+
+def load_controller(name_or_path: str | Path) -> ReferenceControllerConfig | LPVControllerConfig:
+    """Load a controller config by name (``aftc``) or YAML path. Raises ConfigError."""
+    return _load("controller", name_or_path)
+
+
+def load_study(name_or_path: str | Path) -> Study:
+    """Load and resolve a study by name (``table1``) or YAML path. Raises ConfigError."""
+    return _load("study", name_or_path)
+
+
+# --------------------------------------------------------------------------- validate / show
+
+
+@dataclass
+class ValidationResult:
+    """Outcome of validating one file."""
+
+    path: str
+    kind: str | None
+    name: str | None
+    problems: list[str] = field(default_factory=list)
+    config: Any = None
+
+
+_TURBINE_KEYS = {"aerodynamics", "drive_train", "pitch", "converter", "generator", "tower", "measurement"}
+_SCENARIO_KEYS = {"air_content", "air_content_per_blade", "wind", "duration", "seed"}
+_DIR_KIND = {**{v: k for k, v in KINDS.items()}, **{k: k for k in KINDS}}
+
+
+def infer_kind(path: str | Path, data: dict) -> str | None:
+    """Kind of a config from its folder name, else from its keys."""
+    parent = Path(path).parent.name
+    if parent in _DIR_KIND:
+        return _DIR_KIND[parent]
+    keys = set(data)
+    if {"controllers", "scenarios"} & keys:
+        return "study"
+    if "type" in keys or "fault_tolerance" in keys:
+        return "controller"
+    if _TURBINE_KEYS & keys:
+        return "turbine"
+    if _SCENARIO_KEYS & keys:
+        return "scenario"
+    if "preset" in keys:
+        return None
+    return None
+
+
+def load_any(name_or_path: str | Path, kind: str | None = None) -> tuple[str, Any]:
+    """Load a config of any kind; a bare name is looked up in every kind.
+
+    Returns
+    -------
+    (kind, config)
+    """
+    s = str(name_or_path)
+    if kind is None and not (isinstance(name_or_path, Path) or _looks_like_path(s) or Path(s).is_file()):
+        hits = [k for k in KINDS if s in available(k)]
+        if len(hits) > 1:
+            raise ConfigError([f"'{s}': ambiguous name, found as {' and '.join(hits)} (use --kind)"])
+        if not hits:
+            every = sorted({n for k in KINDS for n in available(k)})
+            close = difflib.get_close_matches(s, every, n=1, cutoff=0.6)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise ConfigError([f"'{s}': unknown config name ({hint}expected one of: {', '.join(every)})"])
+        kind = hits[0]
+    if kind is None:
+        path = resolve("study", s)  # a path: the kind is irrelevant to resolve()
+        data = load_yaml(path)
+        kind = infer_kind(path, data)
+        if kind is None:
+            raise ConfigError(
+                [f"{path}:1: cannot tell which kind of config this is (expected it under configs/turbine, "
+                 "scenarios, controllers or studies, or use --kind)"]
+            )
+    return kind, _load(kind, s)
+
+
+def validate_files(paths: list[str | Path], kind: str | None = None) -> list[ValidationResult]:
+    """Validate files; never raises for a bad file, collects its problems instead."""
+    results = []
+    for path in paths:
+        src = str(path)
+        try:
+            data = load_yaml(path)
+        except ConfigError as exc:
+            results.append(ValidationResult(src, None, None, exc.problems))
+            continue
+        k = kind or infer_kind(path, data)
+        if k is None:
+            results.append(
+                ValidationResult(
+                    src, None, None,
+                    [f"{src}:1: cannot tell which kind of config this is (expected it under configs/turbine, "
+                     "scenarios, controllers or studies, or use --kind)"],
+                )
+            )
+            continue
+        obj, problems = _BUILDERS[k](data)
+        name = getattr(obj, "name", None) if obj is not None else None
+        results.append(ValidationResult(src, k, name, problems, obj))
+    return results
+
+
+class _ShowDumper(yaml.SafeDumper):
+    """Block mappings; short lists of scalars on one line."""
+
+
+def _repr_list(dumper: yaml.SafeDumper, data: list) -> yaml.Node:
+    flow = all(not isinstance(v, (dict, list)) for v in data)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
+
+
+_ShowDumper.add_representer(list, _repr_list)
+
+
+def show_config(name_or_path: str | Path, kind: str | None = None) -> str:
+    """The resolved config, every default filled in, as YAML text."""
+    k, obj = load_any(name_or_path, kind)
+    body = yaml.dump(obj.model_dump(mode="json"), Dumper=_ShowDumper, sort_keys=False, width=100)
+    return f"# {k}: {obj.name}\n{body}"
+
+
+def digest(model: BaseModel) -> str:
+    """SHA-256 (hex) of a config's canonical JSON: identifies it in caches and results."""
+    text = json.dumps(model.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def schema_rows(model: type[BaseModel], prefix: str = "") -> list[tuple[str, str, str, str, str]]:
+    """(dotted key, type, default, bounds, description) for every leaf setting of ``model``."""
+    rows = []
+    for name, f in model.model_fields.items():
+        key = f"{prefix}{name}"
+        subs = [c for c in _unwrap(f.annotation) if isinstance(c, type) and issubclass(c, BaseModel)]
+        if subs and typing.get_origin(f.annotation) is not list and f.annotation is not None and typing.get_origin(f.annotation) not in (typing.Union, types.UnionType):
+            rows += schema_rows(subs[0], key + ".")
+            continue
+        bounds = []
+        for m in f.metadata:
+            for attr, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="), ("min_length", "len >="), ("max_length", "len <=")):
+                v = getattr(m, attr, None)
+                if v is not None:
+                    bounds.append(f"{sym} {v:g}" if isinstance(v, float) else f"{sym} {v}")
+        if f.is_required():
+            default = "(required)"
+        elif f.default_factory is not None:
+            default = json.dumps(f.default_factory(), default=str)
+        else:
+            d = f.default
+            default = json.dumps(d.model_dump(mode="json") if isinstance(d, BaseModel) else d, default=str)
+        typ = str(f.annotation).replace("typing.", "").replace("<class '", "").replace("'>", "")
+        rows.append((key, typ, default, ", ".join(bounds), f.description or ""))
+    return rows
