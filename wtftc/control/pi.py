@@ -21,7 +21,10 @@ Parameter vector layout (``params``), all float64:
 
 When scheduled, both gains are multiplied by the factor interpolated at the
 current integrator pitch (industry practice: gains scale with
-1/|dT_a/dbeta| along the operating trajectory).
+1/|dT_a/dbeta| along the operating trajectory). :func:`gain_schedule`
+tabulates the factor f(v) = dT_a/dbeta(v_ref) / dT_a/dbeta(v) against the
+steady pitch beta_op(v), so the loop gain K_p*dT_a/dbeta stays what it is at
+v_ref (default 18 m/s, where the unscheduled gains apply unchanged).
 
 State vector (``state0``): ``[I]`` the integrator [deg].
 
@@ -40,7 +43,7 @@ import numpy as np
 
 from wtftc.sim.interface import KIND_PI, U_T_G, Y_OMEGA_G, Y_TS, ControllerSpec
 
-__all__ = ["pi_step", "reference_pi"]
+__all__ = ["pi_step", "reference_pi", "gain_schedule", "reference_pi_from_config"]
 
 
 @nb.njit(cache=True)
@@ -132,4 +135,84 @@ def reference_pi(
         params=p,
         state0=np.array([beta0_deg], dtype=np.float64),
         info={"kp": kp, "ki": ki, "scheduled": bool(flag)},
+    )
+
+
+def gain_schedule(
+    turbine, surface, *, reference_wind: float = 18.0, winds: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gain-scheduling table of the PI along the steady full-load trajectory.
+
+    Parameters
+    ----------
+    turbine : wtftc.params.Turbine
+    surface : wtftc.turbine.aero.CpSurface
+    reference_wind : float
+        v_ref [m/s] where the factor is 1 (the nominal gains apply).
+    winds : numpy.ndarray, optional
+        Wind grid [m/s] of the table (default 12 to 30 m/s, 0.5 m/s steps;
+        points whose steady pitch is not increasing are dropped).
+
+    Returns
+    -------
+    beta_deg : numpy.ndarray
+        Steady pitch beta_op(v) [deg], increasing.
+    factor : numpy.ndarray
+        dT_a/dbeta(v_ref) / dT_a/dbeta(v) [-] at those pitches.
+    """
+    from wtftc.turbine.operating_point import operating_point, operating_trajectory
+
+    v = np.arange(12.0, 30.0001, 0.5) if winds is None else np.asarray(winds, float)
+    ok_v = []
+    for vi in v:  # drop winds without a full-load operating point (below rated)
+        try:
+            operating_point(float(vi), turbine, surface)
+        except ValueError:
+            continue
+        ok_v.append(vi)
+    traj = operating_trajectory(np.asarray(ok_v), turbine, surface)
+    beta = np.degrees(np.asarray(traj["beta"], float))
+    dtdb = np.asarray(traj["dTa_dbeta"], float)
+    ref = operating_point(float(reference_wind), turbine, surface).dTa_dbeta
+    ok = np.isfinite(beta) & np.isfinite(dtdb) & (dtdb < 0)
+    beta, dtdb = beta[ok], dtdb[ok]
+    keep = np.concatenate([[True], np.diff(beta) > 1e-6])
+    keep = keep & (np.maximum.accumulate(beta) == beta)
+    beta, dtdb = beta[keep], dtdb[keep]
+    if beta.size < 2:
+        raise ValueError("gain schedule: fewer than two valid points on the operating trajectory")
+    return beta, ref / dtdb
+
+
+def reference_pi_from_config(cfg, turbine, surface, *, initial_wind: float) -> ControllerSpec:
+    """The reference PI of a :class:`wtftc.config.ReferenceControllerConfig`.
+
+    Parameters
+    ----------
+    cfg : ReferenceControllerConfig
+        ``kp`` [deg/(rad/s)], ``ki`` [deg/(rad/s)/s], ``scheduled``,
+        ``schedule_reference_wind_m_s`` [m/s].
+    turbine : wtftc.params.Turbine
+    surface : wtftc.turbine.aero.CpSurface
+    initial_wind : float
+        Mean wind at t = 0 [m/s]; the integrator starts at its steady pitch.
+    """
+    from wtftc.turbine.operating_point import operating_point
+
+    op = operating_point(float(initial_wind), turbine, surface)
+    sb = sf = None
+    if cfg.scheduled:
+        sb, sf = gain_schedule(turbine, surface, reference_wind=cfg.schedule_reference_wind_m_s)
+    p = turbine.pitch
+    return reference_pi(
+        kp=cfg.kp,
+        ki=cfg.ki,
+        rated_generator_speed=turbine.generator.rated_speed,
+        beta_min_deg=p.min_angle_deg,
+        beta_max_deg=p.max_angle_deg,
+        generator_torque=float(op.T_g),
+        beta0_deg=math.degrees(op.beta),
+        schedule_beta_deg=sb,
+        schedule_factor=sf,
+        name=cfg.name,
     )

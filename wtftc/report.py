@@ -1,0 +1,370 @@
+"""Tables and figures from stored results (paper Table I, Fig. 5, air-content sweep).
+
+Everything here reads ``results/<study>/metrics.csv`` and the per-case HDF5
+files; nothing re-simulates.
+
+Normalisation (paper Table I). Each metric of a case is divided by the same
+metric of the normalising case (default: the AFTC at 7 %) *with the same seed
+index*; the seeds share their wind and noise across controllers and air
+contents (common random numbers, :func:`wtftc.sim.runner.case_seed`), so the
+ratio is paired. The table gives the mean ratio over the seeds and, with two
+or more seeds, the half-width of its 95 % confidence interval (Student t). The
+secondary normalisation (the paper's parentheses) uses the AFTC at 15 %.
+
+If the normalising controller is missing from the results (e.g. before the
+LPV controllers exist), the table is normalised to the first available
+controller at the same scenario (the reference PI), the paper's values are
+re-normalised to the same case so the two columns stay comparable, and
+:attr:`Table1.notes` says so.
+
+References
+----------
+.. [1] C. Sloth, T. Esbensen, J. Stoustrup, ACC 2010, Table I and Fig. 5.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "PAPER_TABLE1",
+    "Table1",
+    "controller_role",
+    "load_metrics",
+    "build_table1",
+    "write_table1",
+    "plot_fig5",
+    "plot_air_content_sweep",
+    "plot_timeseries",
+    "load_series",
+]
+
+#: Paper Table I, normalised to the AFTC at 7 %: (air %, role) -> (int e^2, int beta_dot^2).
+PAPER_TABLE1: dict[tuple[float, str], tuple[float, float]] = {
+    (7.0, "aftc"): (1.00, 1.00),
+    (7.0, "pftc"): (1.18, 0.94),
+    (7.0, "reference"): (1.59, 1.17),
+    (15.0, "aftc"): (1.19, 1.10),
+    (15.0, "pftc"): (1.29, 1.14),
+    (15.0, "reference"): (1.79, 10.71),
+}
+_ROLE_ORDER = {"aftc": 0, "pftc": 1, "reference": 2}
+_METRICS = (("ise_omega_g", "speed_error"), ("ise_beta_dot", "pitch_rate"))
+
+
+def controller_role(name: str, controller_type: str | None = None) -> str | None:
+    """Which Table I row a controller is: ``aftc``, ``pftc``, ``reference`` or None."""
+    n = str(name).lower()
+    for role in ("aftc", "pftc"):
+        if n == role or n.startswith(role):
+            return role
+    if n in ("reference", "pi", "reference_pi") or controller_type == "reference":
+        return "reference"
+    return None
+
+
+def load_metrics(study_dir: Path) -> pd.DataFrame:
+    """``metrics.csv`` of a study folder."""
+    path = Path(study_dir) / "metrics.csv"
+    if not path.exists():
+        raise FileNotFoundError(2, "no results (run wtftc simulate first)", str(path))
+    return pd.read_csv(path, dtype={"seed": str, "root_entropy": str, "reason": str})
+
+
+def _ci95(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    if x.size < 2:
+        return math.nan
+    from scipy import stats
+
+    return float(stats.t.ppf(0.975, x.size - 1) * np.std(x, ddof=1) / math.sqrt(x.size))
+
+
+@dataclass
+class Table1:
+    """The normalised table and how it was normalised."""
+
+    frame: pd.DataFrame
+    normalized_to: tuple[str, str]  # (controller, scenario)
+    secondary_to: tuple[str, str] | None
+    notes: list[str] = field(default_factory=list)
+
+    def markdown(self) -> str:
+        """The table as Markdown: ours, with the paper's value in brackets."""
+        lines = [
+            "| air content | controller | int e^2 (ours) | paper | int beta_dot^2 (ours) | paper | seeds |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for _, r in self.frame.iterrows():
+            cells = []
+            for m in ("speed_error", "pitch_rate"):
+                cells.append(_fmt(r[f"{m}_norm"], r[f"{m}_ci95"], r.get(f"{m}_norm2")))
+                cells.append(_fmt(r[f"paper_{m}_norm"], math.nan, r.get(f"paper_{m}_norm2")))
+            lines.append(
+                f"| {r['air_content_pct']:g} % | {r['controller']} | {cells[0]} | {cells[1]} | "
+                f"{cells[2]} | {cells[3]} | {int(r['n_seeds'])} |"
+            )
+        c, s = self.normalized_to
+        head = [f"Normalised to {c} at {s}"]
+        if self.secondary_to:
+            head.append(f"(parentheses: to {self.secondary_to[0]} at {self.secondary_to[1]})")
+        out = " ".join(head) + "; mean +- 95 % CI over seeds (paired by seed).\n\n" + "\n".join(lines) + "\n"
+        if self.notes:
+            out += "\n" + "\n".join(f"- {n}" for n in self.notes) + "\n"
+        return out
+
+
+def _fmt(v: float, ci: float, v2: float | None) -> str:
+    if v is None or not np.isfinite(v):
+        return "-"
+    s = f"{v:.2f}"
+    if ci is not None and np.isfinite(ci):
+        s += f" +- {ci:.2f}"
+    if v2 is not None and np.isfinite(v2):
+        s += f" ({v2:.2f})"
+    return s
+
+
+def _pick_ref(df: pd.DataFrame, want: tuple[str, str], notes: list[str], label: str) -> tuple[str, str] | None:
+    c, s = want
+    if ((df.controller == c) & (df.scenario == s)).any():
+        return c, s
+    if not (df.scenario == s).any():
+        notes.append(f"{label}: scenario '{s}' has no results; not normalised")
+        return None
+    avail = sorted(df[df.scenario == s].controller.unique(), key=lambda n: _ROLE_ORDER.get(controller_role(n) or "", 9))
+    alt = avail[0]
+    notes.append(f"{label}: controller '{c}' has no results at {s}; normalised to '{alt}' at {s} instead")
+    return alt, s
+
+
+def build_table1(
+    df: pd.DataFrame,
+    *,
+    normalize: tuple[str, str] = ("aftc", "nominal7"),
+    secondary: tuple[str, str] | None = ("aftc", "fault15"),
+) -> Table1:
+    """Normalised Table I from a metrics frame (see the module docstring).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        ``metrics.csv`` rows.
+    normalize, secondary : (controller, scenario)
+        The cases set to 1.00 (secondary: the paper's parentheses).
+    """
+    notes: list[str] = []
+    ok = df[df.status.isin(["ok", "diverged"])].copy()
+    bad = df[~df.status.isin(["ok", "diverged"])]
+    if len(bad):
+        notes.append(f"{len(bad)} failed case(s) left out: {', '.join(bad.case_id.astype(str))}")
+    if (ok.status == "diverged").any():
+        notes.append(f"{int((ok.status == 'diverged').sum())} diverged case(s) included up to their end time")
+    if ok.empty:
+        raise ValueError("no finished cases to tabulate")
+    ref = _pick_ref(ok, normalize, notes, "normalisation")
+    ref2 = _pick_ref(ok, secondary, notes, "secondary normalisation") if secondary else None
+    ref_role = controller_role(ref[0]) if ref else None
+    ref_air = float(ok[ok.scenario == ref[1]].air_content_pct.iloc[0]) if ref else math.nan
+    ref2_role = controller_role(ref2[0]) if ref2 else None
+    ref2_air = float(ok[ok.scenario == ref2[1]].air_content_pct.iloc[0]) if ref2 else math.nan
+
+    def by_seed(c: str, s: str, col: str) -> pd.Series:
+        sub = ok[(ok.controller == c) & (ok.scenario == s)]
+        return sub.groupby("seed_index")[col].mean()
+
+    recs = []
+    for (s, c), sub in ok.groupby(["scenario", "controller"], sort=False):
+        air = float(sub.air_content_pct.iloc[0])
+        role = controller_role(c, str(sub.controller_type.iloc[0]) if "controller_type" in sub else None)
+        rec = {
+            "air_content_pct": air,
+            "scenario": s,
+            "controller": c,
+            "role": role or "",
+            "n_seeds": int(sub.seed_index.nunique()),
+            "n_diverged": int((sub.status == "diverged").sum()),
+        }
+        for col, label in _METRICS:
+            vals = sub.groupby("seed_index")[col].mean()
+            rec[f"{col}_mean"] = float(vals.mean())
+            for tag, r in (("", ref), ("2", ref2)):
+                if r is None:
+                    rec[f"{label}_norm{tag}"] = math.nan
+                    if tag == "":
+                        rec[f"{label}_ci95"] = math.nan
+                    continue
+                base = by_seed(r[0], r[1], col)
+                ratio = (vals / base).dropna().to_numpy(float)
+                rec[f"{label}_norm{tag}"] = float(np.mean(ratio)) if ratio.size else math.nan
+                if tag == "":
+                    rec[f"{label}_ci95"] = _ci95(ratio)
+            for tag, rr, ra in (("", ref_role, ref_air), ("2", ref2_role, ref2_air)):
+                p = PAPER_TABLE1.get((air, role)) if role else None
+                pb = PAPER_TABLE1.get((ra, rr)) if rr else None
+                i = 0 if label == "speed_error" else 1
+                rec[f"paper_{label}_norm{tag}"] = p[i] / pb[i] if (p and pb) else math.nan
+        recs.append(rec)
+    frame = pd.DataFrame(recs)
+    frame["_o"] = frame.role.map(lambda r: _ROLE_ORDER.get(r, 9))
+    frame = frame.sort_values(["air_content_pct", "_o", "controller"]).drop(columns="_o").reset_index(drop=True)
+    if ref and ref_role != "aftc":
+        notes.append("paper columns re-normalised to the same case as ours")
+    missing = sorted({"aftc", "pftc", "reference"} - set(frame.role))
+    if missing:
+        notes.append(f"controllers without results: {', '.join(missing)}")
+    cols = [
+        "air_content_pct", "controller", "speed_error_norm", "pitch_rate_norm",
+        "paper_speed_error_norm", "paper_pitch_rate_norm",
+        "speed_error_ci95", "pitch_rate_ci95", "speed_error_norm2", "pitch_rate_norm2",
+        "paper_speed_error_norm2", "paper_pitch_rate_norm2",
+        "ise_omega_g_mean", "ise_beta_dot_mean", "n_seeds", "n_diverged", "scenario", "role",
+    ]
+    return Table1(frame[cols], ref or ("", ""), ref2, notes)
+
+
+def write_table1(tab: Table1, study_dir: Path) -> tuple[Path, Path]:
+    """Write ``table1.md`` and ``table1.csv`` into the study folder."""
+    from wtftc.sim.runner import _atomic_write
+
+    d = Path(study_dir)
+    md, csv = d / "table1.md", d / "table1.csv"
+    _atomic_write(md, tab.markdown().encode())
+    _atomic_write(csv, tab.frame.to_csv(index=False, float_format="%.6g").encode())
+    return md, csv
+
+
+def load_series(study_dir: Path, case_id: str, names: tuple[str, ...] = ("t", "omega_g", "beta", "beta_ref", "v_eff")) -> dict[str, np.ndarray]:
+    """Time series of one stored case (missing names are left out)."""
+    import h5py
+
+    path = Path(study_dir) / "cases" / f"{case_id}.h5"
+    with h5py.File(path, "r") as f:
+        return {n: f[n][...] for n in names if n in f}
+
+
+def _first_seed_cases(df: pd.DataFrame) -> pd.DataFrame:
+    ok = df[df.status.isin(["ok", "diverged"])]
+    return ok[ok.seed_index == ok.seed_index.min()]
+
+
+def _style(role: str | None):
+    return {"aftc": ("C0", "-"), "pftc": ("C1", "--"), "reference": ("C3", "-.")}.get(role or "", (None, ":"))
+
+
+def plot_fig5(study_dir: Path, *, t_max: float = 50.0, rated_speed: float = 162.0, out: Path | None = None) -> list[Path]:
+    """Paper Fig. 5: first ``t_max`` s of omega_g and beta, each controller, 7 % and 15 %.
+
+    Writes ``fig5.png`` and ``fig5.pdf`` (or ``out`` with both suffixes).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = Path(study_dir)
+    df = _first_seed_cases(load_metrics(d))
+    airs = sorted(df.air_content_pct.unique())
+    if not airs:
+        raise ValueError("no finished cases to plot")
+    fig, axes = plt.subplots(3, len(airs), figsize=(5.2 * len(airs), 7.5), sharex=True, squeeze=False)
+    for j, air in enumerate(airs):
+        sub = df[df.air_content_pct == air]
+        sub = sub.assign(_o=sub.controller.map(lambda c: _ROLE_ORDER.get(controller_role(c) or "", 9))).sort_values("_o")
+        for _, r in sub.iterrows():
+            s = load_series(d, r.case_id)
+            k = s["t"] <= t_max
+            color, ls = _style(controller_role(r.controller))
+            axes[0, j].plot(s["t"][k], s["omega_g"][k] - rated_speed, color=color, ls=ls, lw=1, label=r.controller)
+            beta = np.degrees(s["beta"][k])
+            axes[1, j].plot(s["t"][k], beta.mean(axis=1) if beta.ndim == 2 else beta, color=color, ls=ls, lw=1, label=r.controller)
+            if "v_eff" in s and j == j:
+                axes[2, j].plot(s["t"][k], s["v_eff"][k], color=color, ls=ls, lw=0.8, label=r.controller)
+        axes[0, j].set_title(f"air content {air:g} %")
+        axes[0, j].set_ylabel("omega_g - omega_g,nom [rad/s]")
+        axes[1, j].set_ylabel("beta (blade mean) [deg]")
+        axes[2, j].set_ylabel("rotor-effective wind [m/s]")
+        axes[2, j].set_xlabel("t [s]")
+        for a in axes[:, j]:
+            a.grid(alpha=0.3)
+        axes[0, j].legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"First {t_max:g} s (paper Fig. 5); seed index {int(df.seed_index.min())}")
+    fig.tight_layout()
+    base = Path(out) if out else d / "fig5"
+    base = base.with_suffix("") if base.suffix in (".png", ".pdf") else base
+    paths = [base.with_suffix(".png"), base.with_suffix(".pdf")]
+    for p in paths:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(p, dpi=130)
+    plt.close(fig)
+    return paths
+
+
+def plot_air_content_sweep(study_dir: Path, tab: Table1 | None = None, *, out: Path | None = None) -> Path:
+    """Both normalised metrics against air content, one line per controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = Path(study_dir)
+    if tab is None:
+        tab = build_table1(load_metrics(d))
+    f = tab.frame
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for c, sub in f.groupby("controller", sort=False):
+        sub = sub.sort_values("air_content_pct")
+        color, ls = _style(controller_role(c))
+        for a, m in zip(axes, ("speed_error", "pitch_rate"), strict=True):
+            a.errorbar(sub.air_content_pct, sub[f"{m}_norm"], yerr=sub[f"{m}_ci95"].fillna(0.0), color=color, ls=ls, marker="o", capsize=3, label=c)
+    c0, s0 = tab.normalized_to
+    axes[0].set_ylabel(f"int e^2 / ({c0} at {s0}) [-]")
+    axes[1].set_ylabel(f"int beta_dot^2 / ({c0} at {s0}) [-]")
+    for a in axes:
+        a.set_xlabel("air content in the pitch oil [%]")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    axes[1].set_yscale("log")
+    fig.tight_layout()
+    p = Path(out) if out else d / "air_content_sweep.png"
+    fig.savefig(p, dpi=130)
+    plt.close(fig)
+    return p
+
+
+def plot_timeseries(study_dir: Path, case_id: str, *, t_max: float | None = None, rated_speed: float = 162.0, out: Path | None = None) -> Path:
+    """omega_g, pitch and wind of one stored case."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = Path(study_dir)
+    s = load_series(d, case_id)
+    k = np.ones_like(s["t"], bool) if t_max is None else s["t"] <= t_max
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    axes[0].plot(s["t"][k], s["omega_g"][k] - rated_speed, lw=0.8)
+    axes[0].set_ylabel("omega_g - omega_g,nom [rad/s]")
+    b = np.degrees(s["beta"][k])
+    axes[1].plot(s["t"][k], b, lw=0.8)
+    if "beta_ref" in s:
+        axes[1].plot(s["t"][k], np.degrees(s["beta_ref"][k])[:, 0], "k--", lw=0.6, label="beta_ref")
+        axes[1].legend(fontsize=8)
+    axes[1].set_ylabel("beta [deg]")
+    if "v_eff" in s:
+        axes[2].plot(s["t"][k], s["v_eff"][k], lw=0.8)
+    axes[2].set_ylabel("v_eff [m/s]")
+    axes[2].set_xlabel("t [s]")
+    for a in axes:
+        a.grid(alpha=0.3)
+    fig.suptitle(case_id)
+    fig.tight_layout()
+    p = Path(out) if out else d / f"{case_id}.png"
+    fig.savefig(p, dpi=130)
+    plt.close(fig)
+    return p
