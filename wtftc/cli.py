@@ -275,15 +275,115 @@ def simulate(
     ] = None,
     seeds: Annotated[int | None, typer.Option(help="Number of seeds per case.", min=1)] = None,
     out: Annotated[Path | None, typer.Option(help="Output folder (default results/<study>).")] = None,
-    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel worker processes.", min=1)] = 1,
+    jobs: Annotated[
+        int | None, typer.Option("--jobs", "-j", help="Parallel worker processes (default: the CPU count).", min=1)
+    ] = None,
     executor: Annotated[Executor, typer.Option(help="Where the runs execute.")] = Executor.local,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address (with --executor dask).")
     ] = None,
 ) -> None:
-    """Simulate controllers x scenarios (a study, or the given names) and store the results."""
-    scenarios, controllers = _split(scenario), _split(controller)  # noqa: F841
-    raise NotYetImplemented("wtftc simulate", 4)
+    """Simulate controllers x scenarios (a study, or the given names) and store the results.
+
+    Defaults come from the study (table1). With --scenario/--controller/--duration/--seeds
+    and no --study or --out, results go to results/simulate. Finished cases are kept:
+    re-running skips them (and re-runs stale or corrupt ones).
+    """
+    from wtftc.sim.executors import make_executor
+    from wtftc.sim.sweep import plan_from_config, run_sweep
+
+    plan = plan_from_config(
+        study=study, scenarios=_split(scenario), controllers=_split(controller),
+        duration=duration, seeds=seeds, out=out,
+    )
+    if executor == Executor.dask and not scheduler:
+        raise ConfigError(["--scheduler: --executor dask needs a scheduler address (tcp://HOST:PORT)"])
+    ex = make_executor(executor.value, jobs=jobs, scheduler=scheduler)
+    _err(f"wtftc: {len(plan.cases)} case(s) -> {plan.out_dir} ({ex.name}, {ex.jobs} worker(s))")
+    try:
+        with _SweepProgressView(len(plan.cases)) as view:
+            summary = run_sweep(plan, ex, progress=view.update)
+    finally:
+        ex.close()
+    _print_metrics_table(summary.rows)
+    typer.echo(
+        f"{summary.ran} run, {summary.skipped} already done, {summary.diverged} diverged, "
+        f"{summary.failed} failed in {summary.wall_time:.1f} s -> {summary.metrics_csv}"
+    )
+    if summary.failed:
+        raise typer.Exit(1)
+
+
+class _SweepProgressView:
+    """Renders sweep progress: a rich bar on a terminal, plain log lines otherwise."""
+
+    def __init__(self, total: int):
+        self.total = total
+        self.tty = sys.stderr.isatty()
+        self._bar = None
+        self._task = None
+
+    def __enter__(self):
+        if self.tty:
+            from rich.console import Console
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self._bar = Progress(
+                TextColumn("[bold]simulate"), BarColumn(), MofNCompleteColumn(),
+                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                TextColumn("{task.fields[extra]}"), console=Console(stderr=True), transient=False,
+            )
+            self._bar.start()
+            self._task = self._bar.add_task("cases", total=self.total, extra="")
+        return self
+
+    def update(self, p) -> None:
+        extra = f"failed {p.failed}, diverged {p.diverged}"
+        if self._bar is not None:
+            if p.message:
+                self._bar.console.print(f"wtftc: {p.message}")
+            self._bar.update(self._task, completed=p.done, extra=extra)
+            return
+        if p.message:
+            _err(f"wtftc: {p.message}")
+        if p.case_id is not None:
+            eta = "" if p.eta != p.eta else f", ETA {p.eta:.0f} s"
+            _err(f"[{p.done}/{p.total}] {p.case_id}: {p.status} ({extra}; {p.elapsed:.1f} s{eta})")
+
+    def __exit__(self, *exc):
+        if self._bar is not None:
+            self._bar.stop()
+        return False
+
+
+def _print_metrics_table(rows: list[dict]) -> None:
+    from tabulate import tabulate
+
+    cols = [
+        ("case_id", "case", None), ("status", "status", None),
+        ("ise_omega_g", "int e^2 [rad^2/s]", ".4g"), ("ise_beta_dot", "int beta_dot^2 [deg^2/s]", ".4g"),
+        ("rms_speed_error", "rms e [rad/s]", ".3f"), ("max_overspeed_pct", "max over [%]", ".2f"),
+        ("mean_power", "mean P [MW]", None), ("wall_time", "wall [s]", ".2f"),
+    ]
+    table_rows = []
+    for r in rows:
+        out = []
+        for key, _, fmt in cols:
+            v = r.get(key)
+            if key == "mean_power" and isinstance(v, float):
+                v = f"{v / 1e6:.3f}"
+            elif fmt and isinstance(v, float):
+                v = format(v, fmt)
+            out.append(v)
+        table_rows.append(out)
+    typer.echo(tabulate(table_rows, headers=[c[1] for c in cols], tablefmt="simple"))
 
 
 @app.command()
@@ -291,8 +391,18 @@ def simulate(
 def table(
     study: Annotated[str, typer.Option(help="Study name or YAML path.")] = "table1",
 ) -> None:
-    """Print the study's normalised metrics table (paper Table I)."""
-    raise NotYetImplemented("wtftc table", 4)
+    """Rebuild the study's normalised table (paper Table I) from stored results; print it.
+
+    Writes table1.md and table1.csv into the study's results folder. STUDY may also be
+    a results folder holding a metrics.csv.
+    """
+    from wtftc.report import build_table1, load_metrics, study_location, write_table1
+
+    loc = study_location(study)
+    tab = build_table1(load_metrics(loc.path), normalize=loc.normalize, secondary=loc.secondary)
+    md, csv = write_table1(tab, loc.path)
+    typer.echo(tab.markdown(), nl=False)
+    _err(f"wtftc: wrote {md} and {csv}")
 
 
 PLOT_KINDS = ("cp", "fig5", "sweep", "timeseries")
@@ -308,7 +418,12 @@ def plot(
     """Draw a figure (Cp surface, paper Fig. 5, sweep, time series)."""
     if what not in PLOT_KINDS:
         raise ConfigError([f"plot: WHAT: unknown plot '{what}' (expected one of {', '.join(PLOT_KINDS)})"])
-    raise NotYetImplemented(f"wtftc plot {what}", 3 if what == "cp" else 4)
+    if what == "cp":
+        raise NotYetImplemented("wtftc plot cp", 3)
+    from wtftc.report import plot_study
+
+    for path in plot_study(what, study, out=out):
+        typer.echo(f"wrote {path}")
 
 
 def run() -> None:  # pragma: no cover - console entry for `python -m wtftc.cli`

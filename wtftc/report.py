@@ -42,6 +42,9 @@ __all__ = [
     "plot_air_content_sweep",
     "plot_timeseries",
     "load_series",
+    "StudyLocation",
+    "study_location",
+    "plot_study",
 ]
 
 #: Paper Table I, normalised to the AFTC at 7 %: (air %, role) -> (int e^2, int beta_dot^2).
@@ -368,3 +371,55 @@ def plot_timeseries(study_dir: Path, case_id: str, *, t_max: float | None = None
     fig.savefig(p, dpi=130)
     plt.close(fig)
     return p
+
+
+@dataclass(frozen=True)
+class StudyLocation:
+    """Where a study's results are and how its table is normalised."""
+
+    path: Path
+    normalize: tuple[str, str]
+    secondary: tuple[str, str] | None
+    rated_speed: float
+
+
+def study_location(study: str | Path) -> StudyLocation:
+    """Results folder and normalisation of a study name/YAML, or of a results folder.
+
+    A folder that holds a ``metrics.csv`` is used as it is (normalised to the
+    AFTC at the 7 % scenario, secondary to the AFTC at the 15 % one, as
+    found in the file).
+    """
+    p = Path(study)
+    if p.is_dir() and (p / "metrics.csv").exists():
+        df = load_metrics(p)
+        s7 = df[df.air_content_pct == df.air_content_pct.min()].scenario.iloc[0]
+        s15 = df[df.air_content_pct == df.air_content_pct.max()].scenario.iloc[0]
+        return StudyLocation(p, ("aftc", s7), ("aftc", s15) if s15 != s7 else None, 162.0)
+    from wtftc.config import load_study
+
+    st = load_study(str(study))
+    n = (st.normalize.controller, st.normalize.scenario)
+    s2 = st.secondary_normalize
+    return StudyLocation(
+        Path(st.output_dir), n, (s2.controller, s2.scenario) if s2 else None, st.turbine.generator.rated_speed
+    )
+
+
+def plot_study(what: str, study: str | Path, *, out: Path | None = None) -> list[Path]:
+    """Draw ``fig5``, ``sweep`` (air_content_sweep.png) or ``timeseries`` from stored results."""
+    loc = study_location(study)
+    if what == "fig5":
+        return plot_fig5(loc.path, rated_speed=loc.rated_speed, out=out)
+    if what == "sweep":
+        tab = build_table1(load_metrics(loc.path), normalize=loc.normalize, secondary=loc.secondary)
+        return [plot_air_content_sweep(loc.path, tab, out=out)]
+    if what == "timeseries":
+        df = _first_seed_cases(load_metrics(loc.path))
+        folder = Path(out) if out else loc.path / "timeseries"
+        folder.mkdir(parents=True, exist_ok=True)
+        return [
+            plot_timeseries(loc.path, cid, t_max=50.0, rated_speed=loc.rated_speed, out=folder / f"{cid}.png")
+            for cid in df.case_id
+        ]
+    raise ValueError(f"unknown plot '{what}' (expected fig5, sweep or timeseries)")

@@ -43,7 +43,15 @@ from wtftc.sim.runner import (
     store_outcome,
 )
 
-__all__ = ["SweepPlan", "SweepProgress", "SweepSummary", "plan_sweep", "run_sweep", "write_metrics_csv"]
+__all__ = [
+    "SweepPlan",
+    "SweepProgress",
+    "SweepSummary",
+    "plan_sweep",
+    "plan_from_config",
+    "run_sweep",
+    "write_metrics_csv",
+]
 
 
 @dataclass
@@ -347,3 +355,72 @@ def study_root_entropy(root_seed: int | None) -> int:
     if root_seed is not None:
         return int(root_seed)
     return int(np.random.SeedSequence().entropy)
+
+
+def plan_from_config(
+    *,
+    study: str | None = None,
+    scenarios: list[str] | None = None,
+    controllers: list[str] | None = None,
+    duration: float | None = None,
+    seeds: int | None = None,
+    out: Path | None = None,
+    default_study: str = "table1",
+) -> SweepPlan:
+    """The sweep plan of ``wtftc simulate`` from names and overrides.
+
+    The study (default ``table1``) gives the turbine, the scenarios, the
+    controllers, the seeds, the root seed, the duration and the output folder;
+    each option overrides its part. Scenario and controller names outside the
+    study are loaded from the config search path. With overrides and no
+    explicit study or ``out``, results go to ``results/simulate`` so that a
+    short ad-hoc run never mixes with the study's own results.
+
+    Raises
+    ------
+    ConfigError
+        Unknown names (listing the valid ones) or invalid values.
+    """
+    from wtftc.config import load_controller, load_scenario, load_study
+    from wtftc.errors import ConfigError
+
+    st = load_study(study or default_study)
+    problems: list[str] = []
+    if duration is not None and not duration > 0:
+        problems.append(f"--duration: must be > 0 s (got {duration:g})")
+    if seeds is not None and seeds < 1:
+        problems.append(f"--seeds: must be >= 1 (got {seeds})")
+    scen: dict[str, Scenario] = {}
+    for n in scenarios or list(st.scenarios):
+        try:
+            scen[n] = st.scenarios[n] if n in st.scenarios else load_scenario(n)
+        except ConfigError as exc:
+            problems.extend(f"--scenario: {p}" for p in exc.problems)
+    ctrl: dict[str, Any] = {}
+    for n in controllers or list(st.controllers):
+        try:
+            ctrl[n] = st.controllers[n] if n in st.controllers else load_controller(n)
+        except ConfigError as exc:
+            problems.extend(f"--controller: {p}" for p in exc.problems)
+    if problems:
+        raise ConfigError(problems)
+    overridden = any(x is not None for x in (scenarios, controllers, duration, seeds))
+    if out is not None:
+        out_dir = Path(out)
+    elif overridden and study is None:
+        out_dir = Path("results") / "simulate"
+    else:
+        out_dir = Path(st.output_dir)
+    name = st.name if (study is not None or not overridden) else "simulate"
+    return plan_sweep(
+        study=name,
+        turbine=st.turbine,
+        scenarios=scen,
+        controllers=ctrl,
+        seeds=seeds if seeds is not None else st.seeds,
+        root_entropy=study_root_entropy(st.root_seed),
+        duration=duration if duration is not None else st.duration,
+        out_dir=out_dir,
+        wind_levels=st.mean_wind_levels_m_s,
+        decimation=st.decimation,
+    )
