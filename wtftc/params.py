@@ -37,6 +37,7 @@ __all__ = [
     "Wind",
     "MeanWind",
     "AirContent",
+    "DiagnosisError",
     "Scenario",
 ]
 
@@ -305,6 +306,60 @@ class AirContent(Frozen):
         return start + (end - start) * (t - t1) / (t2 - t1)  # type: ignore[operator]
 
 
+
+class DiagnosisError(Frozen):
+    """An error of the fault diagnosis, applied to theta_f_hat inside the AFTC (issue 7).
+
+    The AFTC schedules on theta_f = omega_n^2; this corrupts what it sees.
+    kind = 'none': the estimate as is; 'bias': theta_f_hat*(1 + bias_fraction)
+    + bias_rad2_s2 from ``t_s`` on (give one or both); 'delay': the estimate
+    delayed by ``delay_s`` (the diagnosis reports no fault for the first
+    ``delay_s``); 'stuck': from ``t_s`` on, frozen at the fault-free value
+    (``stuck_at: fault_free``) or at the estimate at ``t_s`` (``stuck_at:
+    last``); 'false_alarm': from ``t_s`` on, reports the omega_n^2 of
+    ``reported_air_content_pct`` whatever the oil holds. The result is
+    clipped to the synthesis range [omega_n,ha^2, omega_n,0^2]. PI and PFTC
+    ignore it (they use no diagnosis). See ``wtftc.control.diagnosis_errors``.
+    """
+
+    kind: Literal["none", "bias", "delay", "stuck", "false_alarm"] = "none"
+    t_s: float = Field(0.0, ge=0, description="start of the error [s] (bias, stuck, false_alarm)")
+    bias_rad2_s2: float | None = Field(
+        None, ge=-200, le=200, description="additive bias on theta_f_hat [rad^2/s^2] (bias)"
+    )
+    bias_fraction: float | None = Field(
+        None, gt=-1, le=10, description="relative bias: theta_f_hat*(1 + bias_fraction) [-] (bias)"
+    )
+    delay_s: float | None = Field(None, gt=0, le=2000, description="detection delay [s] (delay)")
+    stuck_at: Literal["fault_free", "last"] = Field(
+        "fault_free", description="value the stuck estimate holds (stuck)"
+    )
+    reported_air_content_pct: float = Field(
+        15.0, ge=0, le=100, description="air content the false alarm reports [%] (false_alarm), paper II-C: 15"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> DiagnosisError:
+        used = {
+            "none": set(),
+            "bias": {"t_s", "bias_rad2_s2", "bias_fraction"},
+            "delay": {"delay_s"},
+            "stuck": {"t_s", "stuck_at"},
+            "false_alarm": {"t_s", "reported_air_content_pct"},
+        }[self.kind]
+        extra = sorted(k for k in self.model_fields_set if k != "kind" and k not in used)
+        if extra:
+            raise ValueError(
+                f"kind '{self.kind}' does not use {', '.join(extra)} "
+                f"(it uses: {', '.join(sorted(used)) or 'nothing'})"
+            )
+        if self.kind == "bias" and self.bias_rad2_s2 is None and self.bias_fraction is None:
+            raise ValueError("kind 'bias' needs bias_rad2_s2 [rad^2/s^2] or bias_fraction [-]")
+        if self.kind == "delay" and self.delay_s is None:
+            raise ValueError("kind 'delay' needs delay_s [s]")
+        return self
+
+
 class Scenario(Frozen):
     """One simulated situation: wind, fault timeline, duration and seed."""
 
@@ -316,6 +371,9 @@ class Scenario(Frozen):
     air_content: AirContent = AirContent(value_pct=7.0)
     air_content_per_blade: Annotated[list[AirContent], Field(max_length=3)] | None = Field(
         None, description="three per-blade timelines; overrides air_content"
+    )
+    diagnosis_error: DiagnosisError | None = Field(
+        None, description="error applied to the AFTC's fault estimate (issue 7); None: none"
     )
 
     @model_validator(mode="after")
