@@ -446,6 +446,7 @@ def _format(err: dict[str, Any], model: type[BaseModel], data: Any, prefix: tupl
     desc = f" [{fi.description}]" if fi is not None and fi.description else ""
     if typ in _BOUND_WORDS:
         bound = next(iter(err.get("ctx", {}).values()), "?")
+        bound = f"{bound:g}" if isinstance(bound, float) else bound
         hint = _slip_hint(str(loc[-1]), value)
         return f"{where}: {key}: out of range (got {_got(value)}; expected {_BOUND_WORDS[typ]} {bound}{hint}){desc}"
     if typ == "literal_error":
@@ -455,8 +456,8 @@ def _format(err: dict[str, Any], model: type[BaseModel], data: Any, prefix: tupl
     if typ in ("too_short", "too_long"):
         return f"{where}: {key}: {err['msg'].lower()} (got {_got(value)})"
     msg = err["msg"].removeprefix("Value error, ")
-    if typ == "value_error":
-        return f"{where}: {key}: {msg} (got {_got(value)})"
+    if typ == "value_error" and isinstance(value, dict):
+        return f"{where}: {key}: {msg}"
     return f"{where}: {key}: {msg} (got {_got(value)})"
 
 
@@ -521,8 +522,27 @@ def _merge(base: LineDict, over: LineDict) -> LineDict:
     return out
 
 
-def _with_preset(kind: str, data: LineDict, chain: tuple[str, ...] = ()) -> tuple[LineDict, list[str]]:
+def _resolve_preset(kind: str, name: str, exclude: set[Path]) -> Path:
+    """Like :func:`resolve`, but skip files already in the preset chain.
+
+    So ``configs/scenarios/fault15.yaml`` in ``$WTFTC_CONFIG_DIR`` can say
+    ``preset: fault15`` and extend the shipped one.
+    """
+    if _looks_like_path(name):
+        return resolve(kind, name)
+    for d in search_path():
+        p = d / KINDS[kind] / f"{name}.yaml"
+        if p.is_file() and p.resolve() not in exclude:
+            return p
+    if any((d / KINDS[kind] / f"{name}.yaml").is_file() for d in search_path()):
+        raise ConfigError([f"{kind} '{name}': circular preset chain"])
+    raise ConfigError([f"{kind} '{name}': {_unknown_name(kind, name)}"])
+
+
+def _with_preset(kind: str, data: LineDict, chain: tuple[Path, ...] = ()) -> tuple[LineDict, list[str]]:
     """Apply ``preset: NAME`` (recursively); return the merged mapping and problems."""
+    if not chain and data.source.endswith((".yaml", ".yml")):
+        chain = (Path(data.source).resolve(),)
     if "preset" not in data:
         return data, []
     preset = data["preset"]
@@ -534,13 +554,13 @@ def _with_preset(kind: str, data: LineDict, chain: tuple[str, ...] = ()) -> tupl
             rest.origins[k] = data.origins[k]
     if not isinstance(preset, str):
         return rest, [f"{where}: preset: wrong type (got {_got(preset)}; expected a {kind} name)"]
-    if preset in chain:
-        return rest, [f"{where}: preset: circular preset chain ({' -> '.join(chain + (preset,))})"]
     try:
-        base = load_yaml(resolve(kind, preset))
+        path = _resolve_preset(kind, preset, set(chain))
+        base = load_yaml(path)
     except ConfigError as exc:
-        return rest, [f"{where}: preset: {p}" if p.startswith(f"{kind} '") else p for p in exc.problems]
-    base, problems = _with_preset(kind, base, chain + (preset,))
+        return rest, [f"{where}: preset: " + p.split(": ", 1)[1] if p.startswith(f"{kind} '") else p
+                      for p in exc.problems]
+    base, problems = _with_preset(kind, base, chain + (path.resolve(),))
     return _merge(base, rest), problems
 
 
@@ -1008,28 +1028,42 @@ def digest(model: BaseModel) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def schema_rows(model: type[BaseModel], prefix: str = "") -> list[tuple[str, str, str, str, str]]:
-    """(dotted key, type, default, bounds, description) for every leaf setting of ``model``."""
+def schema_rows(
+    model: type[BaseModel], prefix: str = "", defaults: BaseModel | None = None
+) -> list[tuple[str, str, str, str, str]]:
+    """(dotted key, type, default, bounds, description) for every leaf setting of ``model``.
+
+    ``defaults`` is the instance whose values are the defaults (a nested
+    model's default instance, e.g. ``Scenario.air_content = {value_pct: 7}``).
+    """
     rows = []
     for name, f in model.model_fields.items():
         key = f"{prefix}{name}"
-        subs = [c for c in _unwrap(f.annotation) if isinstance(c, type) and issubclass(c, BaseModel)]
-        if subs and typing.get_origin(f.annotation) is not list and f.annotation is not None and typing.get_origin(f.annotation) not in (typing.Union, types.UnionType):
-            rows += schema_rows(subs[0], key + ".")
+        ann = f.annotation
+        origin = typing.get_origin(ann)
+        if defaults is not None:
+            d: Any = getattr(defaults, name)
+            required = False
+        elif f.is_required():
+            d, required = None, True
+        else:
+            d = f.default_factory() if f.default_factory is not None else f.default
+            required = False
+        if isinstance(ann, type) and issubclass(ann, BaseModel) and origin is None:
+            rows += schema_rows(ann, key + ".", d if isinstance(d, BaseModel) else None)
             continue
         bounds = []
         for m in f.metadata:
-            for attr, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="), ("min_length", "len >="), ("max_length", "len <=")):
+            for attr, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="),
+                              ("min_length", "len >="), ("max_length", "len <=")):
                 v = getattr(m, attr, None)
                 if v is not None:
                     bounds.append(f"{sym} {v:g}" if isinstance(v, float) else f"{sym} {v}")
-        if f.is_required():
+        if required:
             default = "(required)"
-        elif f.default_factory is not None:
-            default = json.dumps(f.default_factory(), default=str)
         else:
-            d = f.default
             default = json.dumps(d.model_dump(mode="json") if isinstance(d, BaseModel) else d, default=str)
-        typ = str(f.annotation).replace("typing.", "").replace("<class '", "").replace("'>", "")
+        typ = str(ann).replace("typing.", "").replace("<class '", "").replace("'>", "")
+        typ = typ.replace("wtftc.params.", "").replace("wtftc.config.", "")
         rows.append((key, typ, default, ", ".join(bounds), f.description or ""))
     return rows

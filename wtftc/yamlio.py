@@ -172,8 +172,8 @@ def loads_yaml(text: str, source: str = "<string>") -> LineDict:
     if data is None:
         raise ConfigError([f"{source}:1: empty file (expected a mapping of keys, e.g. 'name: ...')"])
     if not isinstance(data, dict):
-        names = {list: "a list", str: "a string", int: "a number", float: "a number", bool: "a boolean"}
-        kind = names.get(type(data), f"a {type(data).__name__}")
+        names = ((list, "a list"), (bool, "a boolean"), (str, "a string"), ((int, float), "a number"))
+        kind = next((w for t, w in names if isinstance(data, t)), f"a {type(data).__name__}")
         if not isinstance(data, list):
             kind += f" ({data!r:.40})"
         raise ConfigError([f"{source}:1: top level is {kind} (expected a mapping of keys)"])

@@ -1,0 +1,3 @@
+# a list, not a mapping
+- nominal7
+- fault15

@@ -1,0 +1,4 @@
+# unit slip: efficiency in percent
+name: pct
+generator:
+  efficiency: 92

@@ -1,0 +1,4 @@
+# unknown controller type
+name: lqr
+type: lqr
+kp: 1.0

@@ -1,0 +1,89 @@
+"""The command line: every command is registered, errors never show a traceback."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from wtftc import cli
+from wtftc.errors import ConfigError, NotYetImplemented
+
+runner = CliRunner()
+COMMANDS = ["validate", "config", "synthesize", "simulate", "verify", "table", "plot"]
+
+
+def test_help_lists_every_command():
+    res = runner.invoke(cli.app, ["--help"])
+    assert res.exit_code == 0
+    for name in COMMANDS:
+        assert name in res.stdout
+
+
+@pytest.mark.parametrize("args", [[c, "--help"] for c in COMMANDS] + [["config", "show", "--help"]])
+def test_every_command_has_help(args):
+    res = runner.invoke(cli.app, args)
+    assert res.exit_code == 0, res.output
+    assert "Usage" in res.stdout
+
+
+def test_console_script_runs_in_a_fresh_process():
+    res = subprocess.run([sys.executable, "-m", "wtftc.cli", "--version"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and res.stdout.startswith("wtftc ")
+
+
+def test_unknown_plot_kind_lists_valid_ones():
+    res = runner.invoke(cli.app, ["plot", "bogus"])
+    assert res.exit_code == 2
+    assert "expected one of cp, fig5" in res.stderr
+
+
+def _invoke(exc: BaseException):
+    """Run a throwaway command that raises ``exc`` through the error handler."""
+    app = typer.Typer()
+
+    @app.command()
+    @cli._handled
+    def boom() -> None:
+        raise exc
+
+    @app.command()
+    def other() -> None:  # a second command keeps typer in multi-command mode
+        pass
+
+    return runner.invoke(app, ["boom"])
+
+
+@pytest.mark.parametrize(
+    "exc,code,text",
+    [
+        (ConfigError(["f.yaml:3: a.b: bad (got 1; expected 2)"]), 2, "f.yaml:3: a.b: bad (got 1; expected 2)"),
+        (NotYetImplemented("wtftc table", 4), 1, "wtftc table: not yet implemented (issue 4)"),
+        (FileNotFoundError(2, "No such file", "results/x.h5"), 1, "file not found: results/x.h5"),
+        (ModuleNotFoundError("No module named 'wtftc.lpv.verify'", name="wtftc.lpv.verify"), 1,
+         "wtftc.lpv.verify is not yet implemented (issue 5)"),
+        (ModuleNotFoundError("No module named 'dask'", name="dask"), 1, "missing dependency 'dask'"),
+        (RuntimeError("kaboom"), 1, "internal error: RuntimeError: kaboom"),
+    ],
+)
+def test_error_handler_prints_one_line_no_traceback(exc, code, text, monkeypatch):
+    monkeypatch.delenv("WTFTC_DEBUG", raising=False)
+    res = _invoke(exc)
+    assert res.exit_code == code
+    assert text in res.stderr
+    assert "Traceback" not in res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit)
+
+
+def test_debug_env_shows_the_real_exception(monkeypatch):
+    monkeypatch.setenv("WTFTC_DEBUG", "1")
+    res = _invoke(RuntimeError("kaboom"))
+    assert isinstance(res.exception, RuntimeError)
+
+
+def test_split_comma_lists():
+    assert cli._split(["a,b", "c", " d , "]) == ["a", "b", "c", "d"]
+    assert cli._split(None) is None
