@@ -1,0 +1,635 @@
+"""The simulation kernel: the whole plant of paper Sec. II in one compiled loop.
+
+Plant, per plant step h = T_s/n_sub (T_s = 1/f_s the 100 Hz control sample):
+
+- pitch (5)-(6), each blade: beta'' = -2 zeta omega_n beta' - omega_n^2 (beta -
+  beta_ref(t - t_d)), zeta and omega_n from the blade's fault level alpha(t)
+  (held over the sample). Stepped exactly (closed-form matrix exponential,
+  the delayed reference is piecewise constant), then the slew limit
+  |beta'| <= r and the range beta_min..beta_max are enforced: while the rate
+  is saturated and the dynamics push outward, beta moves at exactly +-r; at a
+  range limit beta stops (beta' = 0).
+- converter (7): T_g' = clip((T_g,ref(t - t_g,d) - T_g)/tau_g, +-rate), with
+  T_g,ref clipped to [0, max_torque]; solved exactly (ramp, then exponential).
+- drive train (2)-(4) with the benchmark's eta_dt on the generator side
+  (paper: eta_dt = 1): exact zero-order-hold step of the linear 3-state
+  system with inputs T_a (trapezoid of its start and predicted end values,
+  a predictor-corrector) and T_g (its exact mean over the step).
+- aerodynamics (1) per blade: T_a = sum_i rho A v_i^3 Cp(lambda_i, beta_i) /
+  (6 omega_r), thrust F = sum_i rho A v_i^2 Ct(lambda_i, beta_i)/6, with the
+  relative blade wind v_i = v_r(t)*(1 + w_s(psi_i) + w_t(psi_i)) - x_t'
+  (:mod:`wtftc.wind`) and lambda_i = omega_r R / v_i.
+- tower: m_t x'' + 2 zeta_t omega_t m_t x' + m_t omega_t^2 x = F, exact ZOH
+  with the same trapezoid thrust.
+- rotor azimuth psi' = omega_r (trapezoid); blade i at psi + 2 pi i/3.
+
+At each control sample the kernel adds the measurement noise (drawn in
+Python, 100 Hz, std devs of paper II-E) to omega_r, omega_g, T_g and the three
+pitch angles, calls the controller (:mod:`wtftc.sim.interface`), and pushes
+the references into integer-step ring buffers that realise the delays
+(t_d and t_g,d are rounded to whole plant steps).
+
+Divergence (NaN, omega_g > 1.5x rated, lambda or beta outside the Cp
+surface, v_i <= 0 or omega_r <= 0) ends the run with a status code.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numba as nb
+import numpy as np
+import scipy.linalg
+
+from wtftc import _jit  # noqa: F401
+from wtftc.control.lpv_runtime import lpv_step
+from wtftc.control.pi import pi_step
+from wtftc.params import Scenario, Turbine
+from wtftc.sim.interface import (
+    KIND_CONSTANT,
+    KIND_LPV,
+    KIND_PI,
+    N_U,
+    N_Y,
+    U_T_G,
+    Y_BETA1,
+    Y_OMEGA_G,
+    Y_OMEGA_R,
+    Y_T_G,
+    Y_THETA_F_TRUE,
+    Y_TS,
+    Y_V_TRUE,
+    ControllerSpec,
+)
+from wtftc.sim.result import STATUS_REASONS, SimResult
+from wtftc.turbine.aero import CpSurface, cp_ct_eval, load_surface
+from wtftc.turbine.operating_point import operating_point, steady_aero_torque
+from wtftc.wind import blade_wind_factor, wind_series
+
+__all__ = ["simulate", "plant_params", "drive_train_matrices", "PlantInputs", "prepare"]
+
+# --- plant parameter vector layout (float64)
+P_RHO_A = 0  # rho*A [kg/m]
+P_R = 1  # rotor radius [m]
+P_WN0 = 2  # omega_n,0 [rad/s]
+P_Z0 = 3  # zeta_0
+P_WN1 = 4  # omega_n,ha [rad/s]
+P_Z1 = 5  # zeta_ha
+P_RATE = 6  # pitch rate limit [rad/s]
+P_BMIN = 7  # pitch range [rad]
+P_BMAX = 8
+P_TAU_G = 9  # converter time constant [s]
+P_TG_RATE = 10  # converter rate limit [N m/s]
+P_TG_MAX = 11  # torque limit [N m]
+P_ETA_G = 12  # generator efficiency
+P_WG_NOM = 13  # rated generator speed [rad/s]
+P_HUB = 14  # hub height [m]
+P_SHEAR_M = 15  # shear exponent
+P_TWR_A = 16  # tower radius [m]
+P_TWR_K = 17  # blade-tower distance [m]
+P_SHEAR_ON = 18
+P_SHADOW_ON = 19
+P_TOWER_ON = 20
+P_TS = 21  # control sample time [s]
+P_LAM_LO = 22  # Cp surface range
+P_LAM_HI = 23
+P_B_LO = 24
+P_B_HI = 25
+P_OVERSPEED = 26  # omega_g limit [rad/s]
+N_P = 27
+
+# --- state vector layout (float64, length N_X)
+X_WR, X_WG, X_TH = 0, 1, 2  # drive train
+X_B = 3  # beta_1..3 at 3, 4, 5
+X_BD = 6  # beta_dot_1..3 at 6, 7, 8
+X_TG = 9  # generator torque
+X_XT, X_VT = 10, 11  # tower displacement and velocity
+X_PSI = 12  # azimuth of blade 1
+N_X = 13
+
+
+def drive_train_matrices(turbine: Turbine) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous (A, B) of (2)-(4); state [omega_r, omega_g, theta_Delta], input [T_a, T_g].
+
+    eta_dt multiplies the shaft torque on the generator side, as in the
+    benchmark (paper: eta_dt = 1).
+    """
+    d = turbine.drive_train
+    jr, jg, k, b = d.rotor_inertia, d.generator_inertia, d.torsion_stiffness, d.torsion_damping
+    br, bg, ng, eta = d.rotor_friction, d.generator_friction, d.gear_ratio, d.efficiency
+    a = np.array(
+        [
+            [-(b + br) / jr, b / (ng * jr), -k / jr],  # (2)
+            [eta * b / (ng * jg), -(eta * b / ng**2 + bg) / jg, eta * k / (ng * jg)],  # (3)
+            [1.0, -1.0 / ng, 0.0],  # (4)
+        ]
+    )
+    bm = np.array([[1.0 / jr, 0.0], [0.0, -1.0 / jg], [0.0, 0.0]])
+    return a, bm
+
+
+def _zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    n, m = b.shape
+    big = np.zeros((n + m, n + m))
+    big[:n, :n] = a * h
+    big[:n, n:] = b * h
+    e = scipy.linalg.expm(big)
+    return np.ascontiguousarray(e[:n, :n]), np.ascontiguousarray(e[:n, n:])
+
+
+def tower_matrices(turbine: Turbine) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous (A, B) of the fore-aft mode; state [x, x'], input thrust [N]."""
+    tw = turbine.tower
+    w = tw.omega
+    a = np.array([[0.0, 1.0], [-(w**2), -2.0 * tw.damping_ratio * w]])
+    b = np.array([[0.0], [1.0 / tw.modal_mass]])
+    return a, b
+
+
+def plant_params(turbine: Turbine, scenario: Scenario, surface: CpSurface) -> np.ndarray:
+    """Pack the plant parameter vector (layout ``P_*``)."""
+    a, p, c, g, tw, w = (
+        turbine.aerodynamics,
+        turbine.pitch,
+        turbine.converter,
+        turbine.generator,
+        turbine.tower,
+        scenario.wind,
+    )
+    v = np.zeros(N_P)
+    v[P_RHO_A] = a.air_density * a.rotor_area
+    v[P_R] = a.radius
+    v[P_WN0], v[P_Z0] = p.natural_frequency_fault_free, p.damping_fault_free
+    v[P_WN1], v[P_Z1] = p.natural_frequency_high_air, p.damping_high_air
+    v[P_RATE], v[P_BMIN], v[P_BMAX] = p.rate_limit, p.min_angle, p.max_angle
+    v[P_TAU_G], v[P_TG_RATE], v[P_TG_MAX] = c.time_constant, c.rate_limit, c.max_torque
+    v[P_ETA_G], v[P_WG_NOM] = g.efficiency, g.rated_speed
+    v[P_HUB], v[P_SHEAR_M], v[P_TWR_A], v[P_TWR_K] = tw.hub_height, w.shear_exponent, tw.radius, tw.blade_distance
+    v[P_SHEAR_ON] = float(w.shear)
+    v[P_SHADOW_ON] = float(w.tower_shadow)
+    v[P_TOWER_ON] = float(tw.enabled)
+    v[P_TS] = turbine.measurement.sample_time
+    v[P_LAM_LO], v[P_LAM_HI] = surface.lambda_range
+    v[P_B_LO], v[P_B_HI] = surface.beta_range
+    v[P_OVERSPEED] = 1.5 * g.rated_speed
+    return v
+
+
+# --------------------------------------------------------------------------- compiled pieces
+
+
+@nb.njit(cache=True)
+def _controller_step(kind, t, y, state, params, u):
+    """Dispatch to the controller's compiled step (see :mod:`wtftc.sim.interface`)."""
+    if kind == KIND_PI:
+        pi_step(t, y, state, params, u)
+    elif kind == KIND_LPV:
+        lpv_step(t, y, state, params, u)
+    else:  # KIND_CONSTANT
+        for i in range(N_U):
+            u[i] = params[i]
+
+
+@nb.njit(cache=True)
+def _pitch_zoh(wn, zeta, h):
+    """Exact step of x' = [[0, 1], [-wn^2, -2 zeta wn]] x + [0, wn^2] u (u held)."""
+    s = zeta * wn
+    if zeta < 1.0 - 1e-9:
+        wd = wn * math.sqrt(1.0 - zeta * zeta)
+        e = math.exp(-s * h)
+        c = math.cos(wd * h)
+        sn = math.sin(wd * h)
+        f00 = e * (c + s / wd * sn)
+        f01 = e * sn / wd
+        f10 = -e * wn * wn * sn / wd
+        f11 = e * (c - s / wd * sn)
+    elif zeta > 1.0 + 1e-9:
+        q = wn * math.sqrt(zeta * zeta - 1.0)
+        r1 = -s + q
+        r2 = -s - q
+        e1 = math.exp(r1 * h)
+        e2 = math.exp(r2 * h)
+        f00 = (r1 * e2 - r2 * e1) / (r1 - r2)
+        f01 = (e1 - e2) / (r1 - r2)
+        f10 = -wn * wn * f01
+        f11 = (r1 * e1 - r2 * e2) / (r1 - r2)
+    else:
+        e = math.exp(-wn * h)
+        f00 = e * (1.0 + wn * h)
+        f01 = e * h
+        f10 = -wn * wn * e * h
+        f11 = e * (1.0 - wn * h)
+    return f00, f01, f10, f11
+
+
+@nb.njit(cache=True)
+def _converter_step(tg, ref, tau, rate, h):
+    """Exact step of T_g' = clip((ref - T_g)/tau, +-rate); returns (T_g(h), mean over h)."""
+    e = ref - tg
+    sg = 1.0 if e >= 0.0 else -1.0
+    ae = abs(e)
+    if ae <= rate * tau:
+        x = math.exp(-h / tau)
+        return ref - e * x, ref - e * tau / h * (1.0 - x)
+    t1 = (ae - rate * tau) / rate
+    if t1 >= h:
+        return tg + sg * rate * h, tg + sg * rate * h * 0.5
+    tg1 = tg + sg * rate * t1
+    h2 = h - t1
+    x = math.exp(-h2 / tau)
+    e1 = sg * rate * tau
+    tg_end = ref - e1 * x
+    integral = 0.5 * (tg + tg1) * t1 + ref * h2 - e1 * tau * (1.0 - x)
+    return tg_end, integral / h
+
+
+@nb.njit(cache=True)
+def _aero(x, v_r, p, surf, out):
+    """Rotor torque and thrust from the three blades; out = [T_a, F, v_eff]; returns status."""
+    wr = x[X_WR]
+    if not (wr > 0.0):
+        return 5 if wr == wr else 1
+    rad = p[P_R]
+    q = p[P_RHO_A] / 6.0
+    ta = 0.0
+    f = 0.0
+    ve = 0.0
+    for i in range(3):
+        psi = x[X_PSI] + i * (2.0 * math.pi / 3.0)
+        fac = blade_wind_factor(
+            psi, rad, p[P_HUB], p[P_SHEAR_M], p[P_TWR_A], p[P_TWR_K], p[P_SHEAR_ON] > 0.5, p[P_SHADOW_ON] > 0.5
+        )
+        vf = v_r * fac
+        ve += vf
+        v = vf - x[X_VT]
+        if not (v > 0.0):
+            return 5 if v == v else 1
+        lam = wr * rad / v
+        if lam < p[P_LAM_LO] or lam > p[P_LAM_HI]:
+            return 3
+        b = x[X_B + i]
+        if b < p[P_B_LO] - 1e-12 or b > p[P_B_HI] + 1e-12:
+            return 4
+        cp, _, _, ct = cp_ct_eval(lam, b, surf)
+        ta += q * v * v * v * cp / wr  # (1), one third of the rotor per blade
+        f += q * v * v * ct
+    out[0] = ta
+    out[1] = f
+    out[2] = ve / 3.0
+    return 0
+
+
+@nb.njit(cache=True)
+def _run(
+    x,
+    p,
+    surf,
+    n_samples,
+    n_sub,
+    v_rotor,
+    alpha,
+    noise,
+    phi_dt,
+    gam_dt,
+    phi_tw,
+    gam_tw,
+    d_pitch,
+    d_conv,
+    kind,
+    cparams,
+    cstate,
+    u0,
+    decimation,
+    out_f,
+    out_b,
+):
+    """The time loop. Returns (status, k_end, ise_omega_g, ise_beta_dot).
+
+    out_f columns: t, omega_g, omega_r, T_g, P_g, v_eff, tower_x, theta_f_true
+    out_b: [:, 0:3] beta, [:, 3:6] beta_meas, [:, 6:9] beta_ref
+    """
+    ts = p[P_TS]
+    h = ts / n_sub
+    deg = 180.0 / math.pi
+    y = np.zeros(N_Y)
+    u = u0.copy()
+    aer = np.zeros(3)
+    xp = np.zeros(N_X)
+    nb_p = d_pitch + 1
+    nb_c = d_conv + 1
+    buf_b = np.empty((nb_p, 3))
+    buf_t = np.empty(nb_c)
+    for j in range(nb_p):
+        for i in range(3):
+            buf_b[j, i] = u0[i]
+    for j in range(nb_c):
+        buf_t[j] = u0[U_T_G]
+    pf = np.zeros((3, 4))  # pitch ZOH per blade
+    last_alpha = np.full(3, -1.0)
+    wn_b = np.empty(3)
+    ze_b = np.empty(3)
+    wnom = p[P_WG_NOM]
+    ise_w = 0.0
+    ise_b = 0.0
+    status = _aero(x, v_rotor[0], p, surf, aer)
+    if status != 0:
+        return status, 0, ise_w, ise_b
+    m = 0  # global plant-step counter
+    k_out = 0
+    for k in range(n_samples):
+        t = k * ts
+        # fault level of each blade over this sample
+        th_f = 0.0
+        for i in range(3):
+            al = alpha[k, i]
+            wn = (1.0 - al) * p[P_WN0] + al * p[P_WN1]  # (6b)
+            wn_b[i] = wn
+            ze_b[i] = (1.0 - al) * p[P_Z0] + al * p[P_Z1]  # (6a)
+            th_f += wn * wn / 3.0
+            if al != last_alpha[i]:
+                f00, f01, f10, f11 = _pitch_zoh(wn, ze_b[i], h)
+                pf[i, 0] = f00
+                pf[i, 1] = f01
+                pf[i, 2] = f10
+                pf[i, 3] = f11
+                last_alpha[i] = al
+        # measurements with noise, paper II-E
+        y[Y_OMEGA_R] = x[X_WR] + noise[k, 0]
+        y[Y_OMEGA_G] = x[X_WG] + noise[k, 1]
+        y[Y_T_G] = x[X_TG] + noise[k, 2]
+        for i in range(3):
+            y[Y_BETA1 + i] = x[X_B + i] + noise[k, 3 + i]
+        y[Y_V_TRUE] = aer[2]
+        y[Y_THETA_F_TRUE] = th_f
+        y[Y_TS] = ts
+        _controller_step(kind, t, y, cstate, cparams, u)
+        tg_ref = min(max(u[U_T_G], 0.0), p[P_TG_MAX])
+        if k % decimation == 0:
+            out_f[k_out, 0] = t
+            out_f[k_out, 1] = x[X_WG]
+            out_f[k_out, 2] = x[X_WR]
+            out_f[k_out, 3] = x[X_TG]
+            out_f[k_out, 4] = p[P_ETA_G] * x[X_WG] * x[X_TG]  # (8)
+            out_f[k_out, 5] = aer[2]
+            out_f[k_out, 6] = x[X_XT]
+            out_f[k_out, 7] = th_f
+            for i in range(3):
+                out_b[k_out, i] = x[X_B + i]
+                out_b[k_out, 3 + i] = y[Y_BETA1 + i]
+                out_b[k_out, 6 + i] = u[i]
+            k_out += 1
+        for js in range(n_sub):
+            # delay lines: write the current references, read the delayed ones
+            for i in range(3):
+                buf_b[m % nb_p, i] = u[i]
+            buf_t[m % nb_c] = tg_ref
+            # ----- pitch (5) with rate and range limits
+            rate = p[P_RATE]
+            bd2_0 = 0.0
+            bd2_1 = 0.0
+            for i in range(3):
+                br = buf_b[(m - d_pitch) % nb_p, i]
+                b0 = x[X_B + i]
+                bd0 = x[X_BD + i]
+                wn = wn_b[i]
+                acc = -2.0 * ze_b[i] * wn * bd0 - wn * wn * (b0 - br)  # (5)
+                if abs(bd0) >= rate * (1.0 - 1e-12) and acc * bd0 > 0.0:
+                    b1 = b0 + (rate if bd0 > 0.0 else -rate) * h
+                    bd1 = rate if bd0 > 0.0 else -rate
+                else:
+                    e0 = b0 - br
+                    b1 = br + pf[i, 0] * e0 + pf[i, 1] * bd0
+                    bd1 = pf[i, 2] * e0 + pf[i, 3] * bd0
+                    if bd1 > rate:
+                        bd1 = rate
+                        b1 = min(b1, b0 + rate * h)
+                    elif bd1 < -rate:
+                        bd1 = -rate
+                        b1 = max(b1, b0 - rate * h)
+                if b1 <= p[P_BMIN]:  # range limit: the blade stops at the end stop
+                    b1 = p[P_BMIN]
+                    bd1 = 0.0
+                elif b1 >= p[P_BMAX]:
+                    b1 = p[P_BMAX]
+                    bd1 = 0.0
+                xp[X_B + i] = b1
+                xp[X_BD + i] = bd1
+                bd2_0 += bd0 * bd0
+                bd2_1 += bd1 * bd1
+            # ----- converter (7)
+            tg1, tg_mean = _converter_step(x[X_TG], buf_t[(m - d_conv) % nb_c], p[P_TAU_G], p[P_TG_RATE], h)
+            xp[X_TG] = tg1
+            # ----- predictor: drive train and tower with T_a, F at the step start
+            ta0 = aer[0]
+            f0 = aer[1]
+            for r in range(3):
+                xp[r] = phi_dt[r, 0] * x[0] + phi_dt[r, 1] * x[1] + phi_dt[r, 2] * x[2] + gam_dt[r, 0] * ta0 + gam_dt[r, 1] * tg_mean
+            if p[P_TOWER_ON] > 0.5:
+                xp[X_XT] = phi_tw[0, 0] * x[X_XT] + phi_tw[0, 1] * x[X_VT] + gam_tw[0] * f0
+                xp[X_VT] = phi_tw[1, 0] * x[X_XT] + phi_tw[1, 1] * x[X_VT] + gam_tw[1] * f0
+            xp[X_PSI] = x[X_PSI] + 0.5 * h * (x[X_WR] + xp[X_WR])
+            # rotor wind at the step end (linear between samples)
+            w_end = (js + 1.0) / n_sub
+            v_end = (1.0 - w_end) * v_rotor[k] + w_end * v_rotor[k + 1]
+            status = _aero(xp, v_end, p, surf, aer)
+            if status != 0:
+                return status, k, ise_w, ise_b
+            # ----- corrector: trapezoid of T_a and F over the step
+            ta_m = 0.5 * (ta0 + aer[0])
+            f_m = 0.5 * (f0 + aer[1])
+            for r in range(3):
+                xp[r] = phi_dt[r, 0] * x[0] + phi_dt[r, 1] * x[1] + phi_dt[r, 2] * x[2] + gam_dt[r, 0] * ta_m + gam_dt[r, 1] * tg_mean
+            if p[P_TOWER_ON] > 0.5:
+                xt = phi_tw[0, 0] * x[X_XT] + phi_tw[0, 1] * x[X_VT] + gam_tw[0] * f_m
+                xp[X_VT] = phi_tw[1, 0] * x[X_XT] + phi_tw[1, 1] * x[X_VT] + gam_tw[1] * f_m
+                xp[X_XT] = xt
+            xp[X_PSI] = x[X_PSI] + 0.5 * h * (x[X_WR] + xp[X_WR])
+            # metrics: trapezoid at full rate
+            e0 = x[X_WG] - wnom
+            e1 = xp[X_WG] - wnom
+            ise_w += 0.5 * h * (e0 * e0 + e1 * e1)
+            ise_b += 0.5 * h * (bd2_0 + bd2_1) / 3.0 * deg * deg
+            for r in range(N_X):
+                x[r] = xp[r]
+            if x[X_PSI] > 2.0 * math.pi:
+                x[X_PSI] -= 2.0 * math.pi
+            if not (x[X_WG] == x[X_WG]) or not (abs(x[X_TH]) < 1e3):
+                return 1, k, ise_w, ise_b
+            if x[X_WG] > p[P_OVERSPEED]:
+                return 2, k, ise_w, ise_b
+            status = _aero(x, v_end, p, surf, aer)
+            if status != 0:
+                return status, k, ise_w, ise_b
+            m += 1
+    return 0, n_samples, ise_w, ise_b
+
+
+# --------------------------------------------------------------------------- Python side
+
+
+class PlantInputs:
+    """Everything the kernel and the reference integration share for one run."""
+
+    def __init__(self, **kw):
+        self.__dict__.update(kw)
+
+
+def _alpha_timeline(scenario: Scenario, turbine: Turbine, t: np.ndarray) -> np.ndarray:
+    out = np.empty((t.size, 3))
+    for i, ac in enumerate(scenario.blade_air_content()):
+        if ac.kind == "constant":
+            out[:, i] = ac.alpha(0.0, turbine.pitch)
+        else:
+            out[:, i] = [ac.alpha(float(tt), turbine.pitch) for tt in t]
+    return np.clip(out, 0.0, 1.0)
+
+
+def initial_state(turbine: Turbine, surface: CpSurface, v0: float, plant: np.ndarray) -> np.ndarray:
+    """Steady state at the rotor wind v0 [m/s] (full-load trajectory; pitch clamped below rated)."""
+    x = np.zeros(N_X)
+    w_r, w_g, t_g, _ = steady_aero_torque(turbine)
+    try:
+        op = operating_point(v0, turbine, surface)
+        beta = op.beta
+        theta = op.theta_delta
+    except ValueError:
+        beta = turbine.pitch.min_angle
+        d = turbine.drive_train
+        theta = d.gear_ratio * (d.generator_friction * w_g + t_g) / (d.efficiency * d.torsion_stiffness)
+    x[X_WR], x[X_WG], x[X_TH] = w_r, w_g, theta
+    x[X_B : X_B + 3] = min(max(beta, turbine.pitch.min_angle), turbine.pitch.max_angle)
+    x[X_TG] = t_g
+    if turbine.tower.enabled:  # static deflection under the thrust
+        aer = np.zeros(3)
+        for _ in range(3):
+            _aero(x, v0, plant, surface.packed, aer)
+            x[X_XT] = aer[1] / (turbine.tower.modal_mass * turbine.tower.omega**2)
+    return x
+
+
+def prepare(
+    turbine: Turbine,
+    scenario: Scenario,
+    *,
+    seed: int | None = None,
+    duration: float | None = None,
+    n_sub: int = 1,
+) -> PlantInputs:
+    """Precompute the inputs of one run: wind, fault timeline, noise, matrices, initial state."""
+    surface = load_surface(turbine.aerodynamics)
+    ts = turbine.measurement.sample_time
+    dur = scenario.duration if duration is None else float(duration)
+    if dur <= 0:
+        raise ValueError(f"duration must be positive, got {dur}")
+    n = int(round(dur / ts))
+    t = np.arange(n + 1) * ts
+    ss = np.random.SeedSequence(scenario.seed if seed is None else int(seed))
+    s_wind, s_noise = ss.spawn(2)
+    ws = wind_series(scenario.wind, t, ts, turbine.aerodynamics.radius, np.random.default_rng(s_wind))
+    alpha = _alpha_timeline(scenario, turbine, t)
+    me = turbine.measurement
+    std = np.array(
+        [me.rotor_speed_std, me.generator_speed_std, me.torque_std] + [math.radians(me.pitch_std_deg)] * 3
+    )
+    noise = np.random.default_rng(s_noise).standard_normal((n + 1, 6)) * std if me.enabled else np.zeros((n + 1, 6))
+    h = ts / n_sub
+    a, b = drive_train_matrices(turbine)
+    phi_dt, gam_dt = _zoh(a, b, h)
+    at, bt = tower_matrices(turbine)
+    phi_tw, gam_tw = _zoh(at, bt, h)
+    plant = plant_params(turbine, scenario, surface)
+    x0 = initial_state(turbine, surface, float(ws.v_rotor[0]), plant)
+    return PlantInputs(
+        surface=surface,
+        plant=plant,
+        n=n,
+        n_sub=n_sub,
+        h=h,
+        t=t,
+        wind=ws,
+        alpha=np.ascontiguousarray(alpha),
+        noise=np.ascontiguousarray(noise),
+        phi_dt=phi_dt,
+        gam_dt=np.ascontiguousarray(gam_dt),
+        phi_tw=phi_tw,
+        gam_tw=np.ascontiguousarray(gam_tw[:, 0]),
+        d_pitch=int(round(turbine.pitch.delay / h)),
+        d_conv=int(round(turbine.converter.delay / h)),
+        x0=x0,
+    )
+
+
+def simulate(
+    turbine: Turbine,
+    scenario: Scenario,
+    controller: ControllerSpec,
+    *,
+    seed: int | None = None,
+    duration: float | None = None,
+    decimation: int = 10,
+    n_sub: int = 1,
+) -> SimResult:
+    """Simulate one run of the plant under a controller.
+
+    Parameters
+    ----------
+    turbine, scenario : Turbine, Scenario
+        Plant and situation (wind, fault timeline).
+    controller : ControllerSpec
+        Kernel controller (``kind``, ``params``, ``state0``).
+    seed : int, optional
+        Root of the ``numpy.random.SeedSequence`` (default ``scenario.seed``);
+        the same seed gives a bit-identical result.
+    duration : float, optional
+        Simulated time [s] (default ``scenario.duration``).
+    decimation : int
+        Store every ``decimation``-th control sample.
+    n_sub : int
+        Plant steps per control sample (1 = 100 Hz plant step).
+
+    Returns
+    -------
+    SimResult
+        Divergence is reported in ``status``/``reason``, never raised.
+    """
+    t_wall = time.perf_counter()
+    if decimation < 1 or n_sub < 1:
+        raise ValueError("decimation and n_sub must be >= 1")
+    if controller.kind not in (KIND_CONSTANT, KIND_PI, KIND_LPV):
+        raise ValueError(f"unknown controller kind {controller.kind}; allowed: {KIND_CONSTANT}, {KIND_PI}, {KIND_LPV}")
+    pin = prepare(turbine, scenario, seed=seed, duration=duration, n_sub=n_sub)
+    n = pin.n
+    n_out = (n - 1) // decimation + 1
+    out_f = np.full((n_out, 8), np.nan)
+    out_b = np.full((n_out, 9), np.nan)
+    x = pin.x0.copy()
+    u0 = np.empty(N_U)
+    u0[:3] = x[X_B : X_B + 3]
+    u0[U_T_G] = x[X_TG]
+    cstate = np.array(controller.state0, dtype=np.float64, copy=True)
+    cparams = np.ascontiguousarray(controller.params, dtype=np.float64)
+    t_k = time.perf_counter()
+    status, k_end, ise_w, ise_b = _run(
+        x, pin.plant, pin.surface.packed, n, n_sub, pin.wind.v_rotor, pin.alpha, pin.noise,
+        pin.phi_dt, pin.gam_dt, pin.phi_tw, pin.gam_tw, pin.d_pitch, pin.d_conv,
+        int(controller.kind), cparams, cstate, u0, decimation, out_f, out_b,
+    )
+    kernel_time = time.perf_counter() - t_k
+    ts = pin.plant[P_TS]
+    n_keep = n_out if status == 0 else min(n_out, k_end // decimation + 1)
+    f = out_f[:n_keep]
+    bb = out_b[:n_keep]
+    return SimResult(
+        t=f[:, 0].copy(), omega_g=f[:, 1].copy(), omega_r=f[:, 2].copy(),
+        beta=bb[:, 0:3].copy(), beta_meas=bb[:, 3:6].copy(), beta_ref=bb[:, 6:9].copy(),
+        T_g=f[:, 3].copy(), P_g=f[:, 4].copy(), v_eff=f[:, 5].copy(), tower_x=f[:, 6].copy(),
+        theta_f_true=f[:, 7].copy(),
+        ise_omega_g=float(ise_w), ise_beta_dot=float(ise_b),
+        status="ok" if status == 0 else "diverged",
+        t_end=float(k_end * ts) if status else float(n * ts),
+        reason=STATUS_REASONS.get(int(status), f"status {status}"),
+        wall_time=time.perf_counter() - t_wall,
+        kernel_time=kernel_time,
+        info={"controller": controller.name, "n_sub": n_sub, "seed": scenario.seed if seed is None else int(seed)},
+    )
