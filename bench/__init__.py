@@ -1,0 +1,1 @@
+"""Benchmarks: kernel speed, synthesis time, sweep throughput (``make bench``)."""
