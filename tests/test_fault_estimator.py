@@ -346,3 +346,50 @@ def test_cost_per_step_fits_the_simulation_budget():
         run_estimator(bm, u, st, p)
         dt = (time.perf_counter() - t0) / len(t)
         assert dt < 5e-6, f"{method}: {dt * 1e9:.0f} ns/step"
+
+
+# --------------------------------------------------------------------------- in the simulator
+
+
+def _pi_run(scenario_name: str, duration: float, seed: int = 1):
+    from wtftc.config import load_controller, load_scenario, load_turbine
+    from wtftc.control.factory import build_controller
+    from wtftc.sim.kernel import simulate
+
+    tb = load_turbine("sloth2010")
+    sc = load_scenario(scenario_name)
+    spec = build_controller(load_controller("reference"), tb, sc)
+    # decimation 1: the full-rate measured pitch and the references the PI sent
+    r = simulate(tb, sc, spec, seed=seed, duration=duration, decimation=1)
+    assert r.ok, r.reason
+    return tb, r
+
+
+def _offline(tb, r, settings=None):
+    p = fault_estimator_params(tb.pitch, tb.measurement.sample_time, settings,
+                               pitch_std_deg=tb.measurement.pitch_std_deg)
+    return run_estimator(r.beta_meas, r.beta_ref.mean(axis=1), fault_estimator_state0(p), p)
+
+
+@pytest.mark.parametrize("method", ["mm", "ekf"])
+@pytest.mark.parametrize("scenario", ["nominal7", "fault15"])
+def test_converges_in_turbulent_full_load_wind_under_pi(scenario, method):
+    """Kernel run (turbulent 18-25 m/s wind, PI in the loop): the estimate reaches
+    and stays within 10 % of the true omega_n^2 within 60 s."""
+    tb, r = _pi_run(scenario, 300.0)
+    est = _offline(tb, r, FaultEstimatorSettings(method=method))
+    th = r.theta_f_true
+    assert time_to_within(r.t, est, th) < 60.0
+    tail = r.t > 100.0
+    rms = np.sqrt(np.mean(((est[tail] - th[tail]) / th[tail]) ** 2))
+    assert rms < (0.01 if method == "mm" else 0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["mm", "ekf"])
+def test_follows_incipient_ramp_in_the_simulator(method):
+    """configs/scenarios/incipient.yaml: 7 -> 15 % from 1000 to 4000 s, PI in the loop."""
+    tb, r = _pi_run("incipient", 5000.0)
+    est = _offline(tb, r, FaultEstimatorSettings(method=method))
+    assert ramp_lag(r.t, est, r.theta_f_true) < 60.0
+    assert abs(np.mean(est[r.t > 4500]) - THHA) < 0.05 * THHA
