@@ -419,7 +419,8 @@ def fault_estimator_state0(params: np.ndarray) -> np.ndarray:
 
     Layout: ``[k, hold_1, hold_2, hold_3, theta_hat, u buffer (m+2)``, then
     for ``mm`` the filter states (M models x 3 blades x [beta, beta_dot]) and
-    the log-weights (1 or 3 sets of M, uniform prior); for ``ekf`` the state
+    the log-weights (1 or 3 sets of M, uniform prior) and scratch space
+    (6 + 3 M); for ``ekf`` the state
     (7) and its covariance (7 x 7). The filters are initialised from the
     first measurement (k = 0).
     """
@@ -427,8 +428,8 @@ def fault_estimator_state0(params: np.ndarray) -> np.ndarray:
     xo, wo, nw = _layout(params)
     if int(params[_P_METHOD]) == METHOD_MM:
         m = int(params[_P_M])
-        st = np.zeros(wo + nw * m)
-        st[wo:] = -math.log(m)
+        st = np.zeros(wo + nw * m + 6 + 3 * m)  # + scratch
+        st[wo : wo + nw * m] = -math.log(m)
         st[_S_EST] = float(np.mean(params[_HEADER :: _STRIDE][:m]))
     else:
         st = np.zeros(wo + 49)
@@ -529,8 +530,12 @@ def _mm_step(y, state, params, u_a, u_b, learn, first):
                 state[j] = y[3 + b]
                 state[j + 1] = 0.0
         return
-    # predictions; rate/range flags per blade (any model)
-    maxrate = np.zeros(3)
+    # scratch space at the end of the state (no allocation per step):
+    # [max predicted rate (3), use flags (3), log-likelihood terms (3 M)]
+    so = wo + (3 if perblade else 1) * m
+    for b in range(6):
+        state[so + b] = 0.0
+    lo_ = so + 6
     for i in range(m):
         o = _HEADER + _STRIDE * i
         for b in range(3):
@@ -539,15 +544,13 @@ def _mm_step(y, state, params, u_a, u_b, learn, first):
             x1 = state[j + 1]
             p0 = params[o + 1] * x0 + params[o + 2] * x1 + params[o + 5] * u_a + params[o + 7] * u_b
             p1 = params[o + 3] * x0 + params[o + 4] * x1 + params[o + 6] * u_a + params[o + 8] * u_b
-            if abs(p1) > maxrate[b]:
-                maxrate[b] = abs(p1)
+            if abs(p1) > state[so + b]:
+                state[so + b] = abs(p1)
             state[j] = p0
             state[j + 1] = p1
-    use = np.zeros(3, dtype=np.bool_)
     for b in range(3):
-        blk = _blocked(b, state[xo + 2 * b], maxrate[b], u_b, params, state)
-        use[b] = learn and not blk
-    ll = np.zeros(3 * m)
+        blk = _blocked(b, state[xo + 2 * b], state[so + b], u_b, params, state)
+        state[so + 3 + b] = 1.0 if (learn and not blk) else 0.0
     for i in range(m):
         o = _HEADER + _STRIDE * i
         k0 = params[o + 9]
@@ -569,24 +572,22 @@ def _mm_step(y, state, params, u_a, u_b, learn, first):
             e = y[3 + b] - p0  # innovation
             state[j] = p0 + k0 * e
             state[j + 1] = p1 + k1 * e
-            if use[b]:
-                ll[3 * i + b] = -0.5 * (e * e / sv + math.log(sv))
+            state[lo_ + 3 * i + b] = -0.5 * (e * e / sv + math.log(sv)) if state[so + 3 + b] > 0.5 else 0.0
     nw = 3 if perblade else 1
     for w in range(nw):
         any_use = False
         for b in range(3):
-            if use[b] and ((not perblade) or b == w):
+            if state[so + 3 + b] > 0.5 and ((not perblade) or b == w):
                 any_use = True
         if not any_use:
             continue
         base = wo + w * m
         mx = -1e300
         for i in range(m):
-            acc = 0.0
             if perblade:
-                acc = ll[3 * i + w]
+                acc = state[lo_ + 3 * i + w]
             else:
-                acc = ll[3 * i] + ll[3 * i + 1] + ll[3 * i + 2]
+                acc = state[lo_ + 3 * i] + state[lo_ + 3 * i + 1] + state[lo_ + 3 * i + 2]
             state[base + i] += acc
             if state[base + i] > mx:
                 mx = state[base + i]
@@ -717,6 +718,7 @@ def _ekf_step(y, state, params, u_a, u_b, learn, first):
     for a in range(7):
         x[a] = state[xo + a]
     kv = np.empty(7)
+    mrow = np.empty((7, 7))
     for b in range(3):
         i0 = 2 * b
         sv = p[i0, i0] + r
@@ -728,7 +730,6 @@ def _ekf_step(y, state, params, u_a, u_b, learn, first):
         for a in range(7):
             x[a] += kv[a] * e
         # Joseph form: P = (I - K H) P (I - K H)' + K R K'
-        mrow = np.empty((7, 7))
         for a in range(7):
             for c in range(7):
                 mrow[a, c] = p[a, c] - kv[a] * p[i0, c]
