@@ -329,6 +329,9 @@ def test_rate_saturation_does_not_bias_the_estimate():
         est, _, _ = estimate(bm, u)
         err = abs(np.mean(est[-5000:]) - th) / th
         assert err < 0.05
+        if alpha == 0.0:  # measured: 0.04 % with the handling, 12.9 % without
+            raw, _, _ = estimate(bm, u, FaultEstimatorSettings(rate_margin=1.0, holdoff_s=0.0))
+            assert abs(np.mean(raw[-5000:]) - th) / th > 2.0 * err + 0.02
 
 
 # --------------------------------------------------------------------------- cost
