@@ -1,0 +1,740 @@
+"""LPV output-feedback H-infinity synthesis: Theorem 2, LMIs (19a)-(19c).
+
+The generalised plant is the affine form (11) in *normalised* parameters:
+
+    A(theta, Delta) = A0 + sum_i theta_i*A^theta_i + sum_j Delta_j*A^Delta_j
+    B1(theta) = B1,0 + sum_i theta_i*B1,i      C1(theta), D11(theta) likewise
+    B2, C2, D12, D21 constant, D22 = 0
+
+theta (measured) lies in a box and theta_dot in a rate box; Delta (unmeasured)
+lies in a box and only enters A. The unknowns are the Lyapunov pair
+X(theta) = X0 + sum theta_i*X_i, Y(theta) = Y0 + sum theta_i*Y_i (each either
+constant or affine) and the affine change of variables A^, B^, C^, D^ (17)-(18).
+
+Problem solved (minimise gamma)::
+
+    minimise gamma
+    s.t.  (19a)(theta, theta_dot, Delta) <= -m*I   at every vertex of
+                                                  box(theta) x box(theta_dot) x box(Delta)
+          (19b)(theta) >= m*I                      at every vertex of box(theta)
+          X(theta) <= R*I, Y(theta) <= R*I         at every vertex (norm bound R)
+          multi-convexity in theta                 (19c), see ``multiconvexity``
+
+with the margin ``m`` and the bound ``R`` from the settings. (19a) is quadratic in
+theta through A(theta)*Y(theta), X(theta)*A(theta), C1(theta)*Y(theta) and
+X(theta)*B1(theta), so vertex checks alone do not cover the box. Three modes:
+
+- ``"strict"``: (19c) as in the paper, the coefficient F_ii of theta_i^2 in (19a)
+  is positive semidefinite, so (19a) is convex along every axis and its maximum
+  eigenvalue over the box is attained at a vertex;
+- ``"relaxed"`` (default): matrices M_i >= 0 with F_ii + M_i >= 0 and the vertex
+  LMIs tightened to F(v) + sum_i w_i*M_i <= -m*I, w_i = (hi_i - lo_i)^2/4. Since
+  F(theta) = multilinear interpolation of F(v) - sum_i F_ii*(theta_i - lo)(hi - theta_i)
+  exactly (F is quadratic), this implies (19a) on the whole box; with M_i = 0 it
+  is (19c). (An Apkarian-Adams style relaxation.)
+- ``"none"``: vertices only; then the a posteriori grid check of
+  :mod:`wtftc.lpv.verify` is the only evidence between vertices.
+
+The AFTC has no Delta (A^Delta = 0): the problem is a convex SDP. The PFTC
+(issue 6) has A^Delta != 0, which makes the term Y*(A^Delta)'*X bilinear; with
+X or Y fixed to a numpy array (``fixed_X`` / ``fixed_Y``) the same builders give
+LMIs again. ``gamma`` may be a callable of the Delta vertex (reliable control).
+
+References
+----------
+.. [1] C. Sloth, T. Esbensen, J. Stoustrup, "Active and passive fault-tolerant
+   LPV control of wind turbines", ACC 2010, Theorem 2, (17)-(19).
+.. [2] P. Apkarian, R. J. Adams, "Advanced gain-scheduling techniques for
+   uncertain systems", IEEE TCST 6(1), 1998.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import cvxpy as cp
+import numpy as np
+
+__all__ = [
+    "AffinePlant",
+    "LyapunovStructure",
+    "SynthesisSettings",
+    "SynthesisVariables",
+    "SynthesisResult",
+    "make_variables",
+    "lmi_19a",
+    "lmi_19b",
+    "theta_squared_coefficient",
+    "vertices",
+    "build_problem",
+    "synthesize",
+    "solve_problem",
+    "needs_theta_dot",
+]
+
+Structure = Literal["constant", "affine"]
+
+
+# --------------------------------------------------------------------------- plant
+
+
+@dataclass(frozen=True)
+class AffinePlant:
+    """The generalised plant (11) in synthesis coordinates.
+
+    Parameters
+    ----------
+    A0, B1_0, B2, C1_0, C2, D11_0, D12, D21 : numpy.ndarray
+        Constant parts. B2, C2, D12, D21 are constant by construction; D22 = 0.
+    A_theta, B1_theta, C1_theta, D11_theta : tuple of numpy.ndarray
+        Coefficients of the measured (normalised) parameters theta_i.
+    A_delta : tuple of numpy.ndarray
+        Coefficients of the unmeasured parameters Delta_j (empty for the AFTC).
+    theta_box, theta_rate, delta_box : tuple of (float, float)
+        Boxes of theta, theta_dot and Delta in normalised units.
+    """
+
+    A0: np.ndarray
+    B1_0: np.ndarray
+    B2: np.ndarray
+    C1_0: np.ndarray
+    C2: np.ndarray
+    D11_0: np.ndarray
+    D12: np.ndarray
+    D21: np.ndarray
+    A_theta: tuple[np.ndarray, ...] = ()
+    B1_theta: tuple[np.ndarray, ...] = ()
+    C1_theta: tuple[np.ndarray, ...] = ()
+    D11_theta: tuple[np.ndarray, ...] = ()
+    A_delta: tuple[np.ndarray, ...] = ()
+    theta_box: tuple[tuple[float, float], ...] = ()
+    theta_rate: tuple[tuple[float, float], ...] = ()
+    delta_box: tuple[tuple[float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        k = len(self.theta_box)
+        for name in ("A_theta", "B1_theta", "C1_theta", "D11_theta", "theta_rate"):
+            if len(getattr(self, name)) != k:
+                raise ValueError(f"AffinePlant.{name} needs {k} entries (one per measured parameter)")
+        if len(self.A_delta) != len(self.delta_box):
+            raise ValueError("AffinePlant.A_delta and delta_box need one entry per unmeasured parameter")
+        n = self.A0.shape[0]
+        if self.B2.shape[0] != n or self.C2.shape[1] != n:
+            raise ValueError("inconsistent plant dimensions")
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return self.A0.shape[0]
+
+    @property
+    def nw(self) -> int:
+        """Number of disturbance inputs w."""
+        return self.B1_0.shape[1]
+
+    @property
+    def nu(self) -> int:
+        """Number of control inputs u."""
+        return self.B2.shape[1]
+
+    @property
+    def nz(self) -> int:
+        """Number of performance outputs z."""
+        return self.C1_0.shape[0]
+
+    @property
+    def ny(self) -> int:
+        """Number of measurements y."""
+        return self.C2.shape[0]
+
+    @property
+    def n_theta(self) -> int:
+        """Number of measured parameters."""
+        return len(self.theta_box)
+
+    @property
+    def n_delta(self) -> int:
+        """Number of unmeasured parameters."""
+        return len(self.delta_box)
+
+    def A(self, theta: Sequence[float], delta: Sequence[float] = ()) -> np.ndarray:
+        """A(theta, Delta) (12) [-]."""
+        out = self.A0 + sum((t * Ai for t, Ai in zip(theta, self.A_theta, strict=True)), 0.0 * self.A0)
+        for d, Aj in zip(delta, self.A_delta, strict=True):
+            out = out + d * Aj
+        return out
+
+    def matrices(self, theta: Sequence[float], delta: Sequence[float] = ()) -> tuple[np.ndarray, ...]:
+        """Frozen ``(A, B1, B2, C1, C2, D11, D12, D21)`` at (theta, Delta), (11)."""
+        if len(delta) == 0 and self.n_delta:
+            delta = (0.0,) * self.n_delta
+        B1 = self.B1_0 + sum((t * M for t, M in zip(theta, self.B1_theta, strict=True)), 0.0 * self.B1_0)
+        C1 = self.C1_0 + sum((t * M for t, M in zip(theta, self.C1_theta, strict=True)), 0.0 * self.C1_0)
+        D11 = self.D11_0 + sum((t * M for t, M in zip(theta, self.D11_theta, strict=True)), 0.0 * self.D11_0)
+        return self.A(theta, delta), B1, self.B2, C1, self.C2, D11, self.D12, self.D21
+
+
+# --------------------------------------------------------------------------- settings
+
+
+@dataclass(frozen=True)
+class LyapunovStructure:
+    """Which of X and Y depend (affinely) on theta; paper Sec. III-E tried all four."""
+
+    X: Structure = "constant"
+    Y: Structure = "affine"
+
+    def __post_init__(self) -> None:
+        for k in ("X", "Y"):
+            if getattr(self, k) not in ("constant", "affine"):
+                raise ValueError(f"lyapunov.{k} must be 'constant' or 'affine' (got {getattr(self, k)!r})")
+
+    @property
+    def label(self) -> str:
+        """Short label, e.g. ``X const / Y affine``."""
+        short = {"constant": "const", "affine": "affine"}
+        return f"X {short[self.X]} / Y {short[self.Y]}"
+
+
+def needs_theta_dot(structure: LyapunovStructure) -> bool:
+    """True when the realised controller needs theta_dot at run time.
+
+    With X or Y constant, a factorisation of (22) exists that removes theta_dot
+    from (23a) (N = I for X constant, M = I for Y constant), giving (24). With
+    both affine, (23a) keeps -X_dot*Y and theta_dot must be known.
+    """
+    return structure.X == "affine" and structure.Y == "affine"
+
+
+@dataclass(frozen=True)
+class SynthesisSettings:
+    """Numerical settings of the SDP.
+
+    Parameters
+    ----------
+    solver : {"clarabel", "cvxopt"}
+        SDP solver (SCS is refused: it returned gamma below the optimum with
+        the LMIs violated in trials, so it is not fit for certificates).
+    solver_options : dict
+        Passed to the solver. For Clarabel, ``equilibrate_enable=False`` is the
+        default here (NOTES section 4: default equilibration fails on this plant).
+    norm_bound : float
+        R in X <= R*I, Y <= R*I [-].
+    margin : float
+        m in the strict LMIs (19a) <= -m*I and (19b) >= m*I [-].
+    multiconvexity : {"relaxed", "strict", "none"}
+        How (19c) is imposed; see the module docstring.
+    conditioning_resolve : bool
+        After the gamma-optimal solve, re-solve with gamma <= (1 + conditioning_slack)*gamma*
+        to improve cond(I - X*Y); see :func:`synthesize`.
+    conditioning_slack : float
+        delta in (1 + delta)*gamma* [-].
+    conditioning_alpha : float
+        alpha in [[X, alpha*I], [alpha*I, Y]] >= 0 during the re-solve, which keeps
+        the eigenvalues of X*Y at or above alpha^2, i.e. I - X*Y away from singular.
+    """
+
+    solver: str = "clarabel"
+    solver_options: dict = field(default_factory=dict)
+    norm_bound: float = 1e6
+    margin: float = 1e-6
+    multiconvexity: str = "relaxed"
+    conditioning_resolve: bool = True
+    conditioning_slack: float = 0.02
+    conditioning_alpha: float = 1.2
+
+    def __post_init__(self) -> None:
+        if self.solver not in ("clarabel", "cvxopt"):
+            raise ValueError(f"solver must be 'clarabel' or 'cvxopt' (got {self.solver!r})")
+        if self.multiconvexity not in ("relaxed", "strict", "none"):
+            raise ValueError(
+                f"multiconvexity must be 'relaxed', 'strict' or 'none' (got {self.multiconvexity!r})"
+            )
+
+
+# --------------------------------------------------------------------------- variables
+
+
+@dataclass
+class SynthesisVariables:
+    """Decision variables (cvxpy) or fixed values (numpy) of Theorem 2.
+
+    Each ``*_0`` is the constant part and each tuple the coefficients of the
+    measured parameters, (18a)-(18c). A Lyapunov matrix that is constant has
+    zero (numpy) coefficients.
+    """
+
+    X0: Any
+    X: tuple
+    Y0: Any
+    Y: tuple
+    Ah0: Any
+    Ah: tuple
+    Bh0: Any
+    Bh: tuple
+    Ch0: Any
+    Ch: tuple
+    Dh0: Any
+    Dh: tuple
+
+    @staticmethod
+    def _aff(c0, cs, theta):
+        out = c0
+        for t, c in zip(theta, cs, strict=True):
+            if t != 0.0:
+                out = out + t * c
+        return out
+
+    def Xt(self, theta):  # noqa: N802 - paper symbol
+        """X(theta) (18a)."""
+        return self._aff(self.X0, self.X, theta)
+
+    def Yt(self, theta):  # noqa: N802
+        """Y(theta) (18a)."""
+        return self._aff(self.Y0, self.Y, theta)
+
+    def Xdot(self, theta_dot):  # noqa: N802
+        """X_dot = sum theta_dot_i*X_i."""
+        return _lin(self.X, theta_dot)
+
+    def Ydot(self, theta_dot):  # noqa: N802
+        """Y_dot = sum theta_dot_i*Y_i."""
+        return _lin(self.Y, theta_dot)
+
+    def hat(self, theta):
+        """(A^, B^, C^, D^)(theta) (18b)-(18c)."""
+        return (
+            self._aff(self.Ah0, self.Ah, theta),
+            self._aff(self.Bh0, self.Bh, theta),
+            self._aff(self.Ch0, self.Ch, theta),
+            self._aff(self.Dh0, self.Dh, theta),
+        )
+
+    def value(self) -> dict[str, np.ndarray]:
+        """Numeric values after a solve, as arrays (coefficients stacked on axis 0)."""
+
+        def v(x):
+            return np.array(x.value if isinstance(x, cp.Expression) else x, dtype=float)
+
+        out = {}
+        for k in ("X", "Y", "Ah", "Bh", "Ch", "Dh"):
+            out[k + "0"] = v(getattr(self, k + "0"))
+            out[k] = np.array([v(c) for c in getattr(self, k)]) if getattr(self, k) else np.zeros((0,) + out[k + "0"].shape)
+        return out
+
+
+def _lin(cs, ts):
+    out = 0.0
+    for t, c in zip(ts, cs, strict=True):
+        if t != 0.0:
+            out = out + t * c
+    return out
+
+
+def make_variables(
+    plant: AffinePlant,
+    structure: LyapunovStructure,
+    *,
+    fixed_X: tuple[np.ndarray, Sequence[np.ndarray]] | None = None,
+    fixed_Y: tuple[np.ndarray, Sequence[np.ndarray]] | None = None,
+) -> SynthesisVariables:
+    """Create the unknowns of Theorem 2.
+
+    ``fixed_X = (X0, [X_i])`` (or ``fixed_Y``) replaces a Lyapunov matrix by
+    numbers, which makes the PFTC's (19) linear (paper Sec. III-C).
+    """
+    n, nu, ny, k = plant.n, plant.nu, plant.ny, plant.n_theta
+    Z = np.zeros((n, n))
+
+    def lyap(fixed, kind, name):
+        if fixed is not None:
+            c0, cs = fixed
+            return np.asarray(c0, float), tuple(np.asarray(c, float) for c in cs) if len(cs) else (Z,) * k
+        c0 = cp.Variable((n, n), symmetric=True, name=f"{name}0")
+        if kind == "affine":
+            cs = tuple(cp.Variable((n, n), symmetric=True, name=f"{name}{i + 1}") for i in range(k))
+        else:
+            cs = (Z,) * k
+        return c0, cs
+
+    X0, Xs = lyap(fixed_X, structure.X, "X")
+    Y0, Ys = lyap(fixed_Y, structure.Y, "Y")
+
+    def aff(shape, name):
+        c0 = cp.Variable(shape, name=f"{name}0")
+        return c0, tuple(cp.Variable(shape, name=f"{name}{i + 1}") for i in range(k))
+
+    Ah0, Ahs = aff((n, n), "Ah")
+    Bh0, Bhs = aff((n, ny), "Bh")
+    Ch0, Chs = aff((nu, n), "Ch")
+    Dh0, Dhs = aff((nu, ny), "Dh")
+    return SynthesisVariables(X0, Xs, Y0, Ys, Ah0, Ahs, Bh0, Bhs, Ch0, Chs, Dh0, Dhs)
+
+
+# --------------------------------------------------------------------------- LMIs
+
+
+def lmi_19a(
+    plant: AffinePlant,
+    V: SynthesisVariables,
+    theta: Sequence[float],
+    theta_dot: Sequence[float],
+    delta: Sequence[float],
+    gamma,
+) -> cp.Expression:
+    """The matrix of (19a) at one (theta, theta_dot, Delta); must be < 0.
+
+    Block layout (paper (19a), "(*)" = transpose of the term before it)::
+
+        [ phi11   *      *        *    ]
+        [ phi21   phi22  *        *    ]
+        [ phi31   phi32  -gamma*I *    ]
+        [ phi41   phi42  phi43  -gamma*I]
+
+        phi11 = X_dot + X*A(theta,Delta) + B^*C2 + (*)
+        phi21 = A^' + Y*(A^Delta)'*X + A(theta,Delta) + B2*D^*C2
+        phi22 = -Y_dot + A(theta,Delta)*Y + B2*C^ + (*)
+        phi31 = (X*B1 + B^*D21)'        phi32 = (B1 + B2*D^*D21)'
+        phi41 = C1 + D12*D^*C2          phi42 = C1*Y + D12*C^
+        phi43 = D11 + D12*D^*D21
+    """
+    A, B1, B2, C1, C2, D11, D12, D21 = plant.matrices(theta, delta if len(delta) else ())
+    A_lin_delta = sum((d * Aj for d, Aj in zip(delta, plant.A_delta, strict=True)), np.zeros_like(plant.A0))
+    X = V.Xt(theta)
+    Y = V.Yt(theta)
+    Xd = V.Xdot(theta_dot)
+    Yd = V.Ydot(theta_dot)
+    Ah, Bh, Ch, Dh = V.hat(theta)
+    nw, nz = plant.nw, plant.nz
+
+    t11 = X @ A + Bh @ C2
+    phi11 = Xd + t11 + t11.T  # (19a)
+    phi21 = Ah.T + A + B2 @ Dh @ C2  # (19a)
+    if np.any(A_lin_delta):
+        phi21 = phi21 + Y @ A_lin_delta.T @ X  # (19a), PFTC only
+    t22 = A @ Y + B2 @ Ch
+    phi22 = -Yd + t22 + t22.T  # (19a)
+    phi31 = (X @ B1 + Bh @ D21).T  # (19a)
+    phi32 = (B1 + B2 @ Dh @ D21).T
+    phi41 = C1 + D12 @ Dh @ C2
+    phi42 = C1 @ Y + D12 @ Ch
+    phi43 = D11 + D12 @ Dh @ D21
+    g_w = gamma * np.eye(nw)
+    g_z = gamma * np.eye(nz)
+    F = cp.bmat(
+        [
+            [phi11, phi21.T, phi31.T, phi41.T],
+            [phi21, phi22, phi32.T, phi42.T],
+            [phi31, phi32, -g_w, phi43.T],
+            [phi41, phi42, phi43, -g_z],
+        ]
+    )  # (19a)
+    return F
+
+
+def lmi_19b(V: SynthesisVariables, theta: Sequence[float], n: int, alpha: float = 1.0) -> cp.Expression:
+    """The matrix of (19b), [[X, alpha*I], [alpha*I, Y]] at theta; must be > 0 (alpha = 1 in the paper)."""
+    eye = alpha * np.eye(n)
+    return cp.bmat([[V.Xt(theta), eye], [eye, V.Yt(theta)]])  # (19b)
+
+
+def theta_squared_coefficient(
+    plant: AffinePlant, V: SynthesisVariables, i: int, delta: Sequence[float]
+) -> cp.Expression:
+    """F_ii: the coefficient of theta_i^2 in (19a) (the matrix of (19c), times -1... see below).
+
+    (19a) is a quadratic polynomial in theta, so its theta_i^2 coefficient is
+    exactly (F(e_i) + F(-e_i) - 2*F(0))/2 at theta_dot = 0, whatever the other
+    coefficients. In the paper's notation this is the block matrix of (19c)
+    (X_i*A_i + (*), Y_i*(A^Delta)'*X_i, A_i*Y_i + (*), B1_i'*X_i, C1_i*Y_i);
+    computing it from :func:`lmi_19a` keeps the two consistent by construction.
+    """
+    k = plant.n_theta
+    zero = [0.0] * k
+    ep = list(zero)
+    em = list(zero)
+    ep[i] = 1.0
+    em[i] = -1.0
+    g = 0.0  # gamma cancels in the second difference
+    Fp = lmi_19a(plant, V, ep, zero, delta, g)
+    Fm = lmi_19a(plant, V, em, zero, delta, g)
+    F0 = lmi_19a(plant, V, zero, zero, delta, g)
+    return 0.5 * (Fp + Fm) - F0  # (19c)
+
+
+def _sym(F):
+    return 0.5 * (F + F.T)
+
+
+def vertices(box: Sequence[tuple[float, float]]) -> list[tuple[float, ...]]:
+    """All corners of a box (a single empty corner for an empty box)."""
+    return list(itertools.product(*[sorted(set(b)) for b in box]))
+
+
+# --------------------------------------------------------------------------- problem
+
+
+@dataclass
+class BuiltProblem:
+    """A cvxpy problem of Theorem 2 with its variables and bookkeeping."""
+
+    problem: cp.Problem
+    variables: SynthesisVariables
+    gamma: Any
+    lmi_sizes: list[int]
+    n_lmi: int
+
+
+def build_problem(
+    plant: AffinePlant,
+    structure: LyapunovStructure,
+    settings: SynthesisSettings,
+    *,
+    gamma: float | Callable | None = None,
+    fixed_X=None,
+    fixed_Y=None,
+    objective: str = "gamma",
+    alpha: float = 1.0,
+    gamma_max: float | None = None,
+) -> BuiltProblem:
+    """Assemble the SDP of the module docstring.
+
+    Parameters
+    ----------
+    gamma : None, float or callable
+        None: a scalar variable, minimised. A float: fixed (feasibility /
+        conditioning problems). A callable ``gamma(delta_vertex, g)`` returns the
+        gamma to use at that Delta vertex from the scalar variable ``g`` (the PFTC's
+        reliable design).
+    objective : {"gamma", "conditioning"}
+        ``conditioning``: minimise the common bound rho on X and Y at every vertex,
+        with ``gamma <= gamma_max`` and (19b) with ``alpha``.
+    """
+    V = make_variables(plant, structure, fixed_X=fixed_X, fixed_Y=fixed_Y)
+    n = plant.n
+    m = settings.margin
+    R = settings.norm_bound
+    g = cp.Variable(name="gamma") if (gamma is None or callable(gamma)) else float(gamma)
+    cons = []
+    sizes = []
+    th_vertices = vertices(plant.theta_box)
+    rate_vertices = vertices(plant.theta_rate)
+    d_vertices = vertices(plant.delta_box) if plant.n_delta else [()]
+    size_19a = 2 * n + plant.nw + plant.nz
+    weights = [(hi - lo) ** 2 / 4.0 for lo, hi in plant.theta_box]
+
+    # multi-convexity (19c)
+    relax = {}
+    if settings.multiconvexity != "none":
+        for dv in d_vertices:
+            for i in range(plant.n_theta):
+                Fii = _sym(theta_squared_coefficient(plant, V, i, dv))
+                if settings.multiconvexity == "strict":
+                    cons.append(Fii >> 0)  # (19c)
+                else:
+                    Mi = cp.Variable((size_19a, size_19a), symmetric=True, name=f"M{i + 1}")
+                    cons += [Mi >> 0, Fii + Mi >> 0]  # relaxed (19c)
+                    relax[(dv, i)] = Mi
+                sizes += [size_19a] * (1 if settings.multiconvexity == "strict" else 2)
+
+    eye_a = np.eye(size_19a)
+    for dv in d_vertices:
+        gv = gamma(dv, g) if callable(gamma) else g
+        for tv in th_vertices:
+            for rv in rate_vertices:
+                F = _sym(lmi_19a(plant, V, tv, rv, dv, gv))
+                for i in range(plant.n_theta):
+                    if (dv, i) in relax:
+                        F = F + weights[i] * relax[(dv, i)]
+                cons.append(F << -m * eye_a)  # (19a)
+                sizes.append(size_19a)
+    eye2 = np.eye(2 * n)
+    rho = cp.Variable(name="rho") if objective == "conditioning" else R
+    for tv in th_vertices:
+        cons.append(_sym(lmi_19b(V, tv, n, alpha)) >> m * eye2)  # (19b)
+        sizes.append(2 * n)
+        X = V.Xt(tv)
+        Y = V.Yt(tv)
+        if isinstance(X, cp.Expression):
+            cons.append(X << rho * np.eye(n))
+            sizes.append(n)
+        if isinstance(Y, cp.Expression):
+            cons.append(Y << rho * np.eye(n))
+            sizes.append(n)
+    if isinstance(g, cp.Variable):
+        cons.append(g >= 0)
+        if gamma_max is not None:
+            cons.append(g <= gamma_max)
+    if objective == "conditioning":
+        cons.append(rho <= R)
+        prob = cp.Problem(cp.Minimize(rho), cons)
+    elif isinstance(g, cp.Variable):
+        prob = cp.Problem(cp.Minimize(g), cons)
+    else:
+        prob = cp.Problem(cp.Minimize(0), cons)
+    return BuiltProblem(prob, V, g, sizes, len(sizes))
+
+
+# --------------------------------------------------------------------------- solve
+
+
+def _solver_args(settings: SynthesisSettings) -> tuple[str, dict]:
+    opts = dict(settings.solver_options)
+    if settings.solver == "clarabel":
+        opts.setdefault("equilibrate_enable", False)
+        return cp.CLARABEL, opts
+    return cp.CVXOPT, opts
+
+
+@dataclass
+class SolveInfo:
+    """Solver status as data."""
+
+    status: str
+    solver: str
+    iterations: int | None
+    solve_time: float
+    compile_time: float
+    wall_time: float
+    n_scalar_variables: int
+    message: str = ""
+
+
+def solve_problem(built: BuiltProblem, settings: SynthesisSettings) -> SolveInfo:
+    """Solve, never raise on a solver failure: the status is returned as data."""
+    solver, opts = _solver_args(settings)
+    prob = built.problem
+    nvar = int(sum(v.size for v in prob.variables()))
+    t0 = time.perf_counter()
+    msg = ""
+    try:
+        prob.solve(solver=solver, **opts)
+        status = str(prob.status)
+    except cp.error.SolverError as exc:
+        status = "solver_error"
+        msg = str(exc)
+    wall = time.perf_counter() - t0
+    stats = prob.solver_stats
+    solve_time = float(stats.solve_time) if stats is not None and stats.solve_time is not None else float("nan")
+    iters = int(stats.num_iters) if stats is not None and stats.num_iters is not None else None
+    ctime = getattr(prob, "compilation_time", None)
+    compile_time = float(ctime) if ctime is not None else float("nan")
+    return SolveInfo(status, settings.solver, iters, solve_time, compile_time, wall, nvar, msg)
+
+
+@dataclass
+class SynthesisResult:
+    """Outcome of :func:`synthesize`.
+
+    ``values`` holds the numeric solution (keys ``X0, X, Y0, Y, Ah0, Ah, ...``,
+    coefficient arrays stacked on axis 0) when a solution exists.
+    ``gamma`` is the certified bound of the returned solution; ``gamma_opt`` the
+    optimum of the first solve (equal unless the conditioning re-solve ran).
+    """
+
+    structure: LyapunovStructure
+    settings: SynthesisSettings
+    status: str
+    gamma: float
+    gamma_opt: float
+    values: dict[str, np.ndarray] | None
+    solves: list[SolveInfo]
+    lmi_sizes: list[int]
+    cond_IXY: float = float("nan")
+    cond_IXY_before: float = float("nan")
+    conditioning_used: bool = False
+    needs_theta_dot: bool = False
+
+    @property
+    def ok(self) -> bool:
+        """True for a solution the solver called optimal (optimal_inaccurate needs verify)."""
+        return self.status == "optimal"
+
+    @property
+    def has_solution(self) -> bool:
+        """True when numbers exist (optimal or optimal_inaccurate)."""
+        return self.values is not None
+
+
+def cond_I_minus_XY(values: dict[str, np.ndarray], plant: AffinePlant) -> float:
+    """Worst condition number of I - X*Y over the theta vertices."""
+    worst = 0.0
+    for tv in vertices(plant.theta_box):
+        X = values["X0"] + sum((t * Xi for t, Xi in zip(tv, values["X"], strict=False)), 0.0)
+        Y = values["Y0"] + sum((t * Yi for t, Yi in zip(tv, values["Y"], strict=False)), 0.0)
+        worst = max(worst, float(np.linalg.cond(np.eye(plant.n) - X @ Y)))
+    return worst
+
+
+def _values(V: SynthesisVariables, plant: AffinePlant) -> dict[str, np.ndarray]:
+    vals = V.value()
+    k = plant.n_theta
+    for key in ("X", "Y"):
+        if vals[key].shape[0] == 0 and k:
+            vals[key] = np.zeros((k, plant.n, plant.n))
+    return vals
+
+
+def synthesize(
+    plant: AffinePlant,
+    structure: LyapunovStructure | None = None,
+    settings: SynthesisSettings | None = None,
+    *,
+    gamma: Callable | None = None,
+    fixed_X=None,
+    fixed_Y=None,
+) -> SynthesisResult:
+    """Minimise gamma subject to Theorem 2 at all vertices; optionally re-solve for conditioning.
+
+    The conditioning re-solve keeps gamma <= (1 + delta)*gamma*, imposes
+    [[X, alpha*I], [alpha*I, Y]] >= m*I (eigenvalues of X*Y >= alpha^2, so
+    I - X*Y is far from singular) and minimises the bound rho on X and Y. It is
+    kept only when it reaches ``optimal`` and lowers cond(I - X*Y); otherwise
+    the first solution is returned unchanged.
+
+    Returns
+    -------
+    SynthesisResult
+        Status is data: nothing here raises on an infeasible problem.
+    """
+    structure = structure or LyapunovStructure()
+    settings = settings or SynthesisSettings()
+    built = build_problem(plant, structure, settings, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y)
+    info = solve_problem(built, settings)
+    solves = [info]
+    has = info.status in ("optimal", "optimal_inaccurate")
+    if not has:
+        return SynthesisResult(
+            structure, settings, info.status, float("nan"), float("nan"), None, solves, built.lmi_sizes,
+            needs_theta_dot=needs_theta_dot(structure),
+        )
+    g_opt = float(built.gamma.value)
+    vals = _values(built.variables, plant)
+    c0 = cond_I_minus_XY(vals, plant)
+    result = SynthesisResult(
+        structure, settings, info.status, g_opt, g_opt, vals, solves, built.lmi_sizes,
+        cond_IXY=c0, cond_IXY_before=c0, needs_theta_dot=needs_theta_dot(structure),
+    )
+    lyap_free = fixed_X is None or fixed_Y is None
+    if settings.conditioning_resolve and lyap_free:
+        g_max = (1.0 + settings.conditioning_slack) * g_opt
+        built2 = build_problem(
+            plant, structure, settings, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y,
+            objective="conditioning", alpha=settings.conditioning_alpha, gamma_max=g_max,
+        )
+        info2 = solve_problem(built2, settings)
+        solves.append(info2)
+        if info2.status == "optimal":
+            vals2 = _values(built2.variables, plant)
+            c2 = cond_I_minus_XY(vals2, plant)
+            if c2 < c0:
+                result.values = vals2
+                result.gamma = float(built2.gamma.value)
+                result.cond_IXY = c2
+                result.conditioning_used = True
+                result.lmi_sizes = built2.lmi_sizes
+    return result
