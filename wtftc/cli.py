@@ -311,7 +311,9 @@ def simulate(
         f"{summary.failed} failed in {summary.wall_time:.1f} s -> {summary.metrics_csv}"
     )
     if summary.failed:
-        raise typer.Exit(1)
+        bad = [r["case_id"] for r in summary.rows if r.get("status") == "failed"]
+        reason = next(r.get("reason") for r in summary.rows if r.get("status") == "failed")
+        raise WtftcError(f"{len(bad)} case(s) failed ({', '.join(bad[:5])}{', ...' if len(bad) > 5 else ''}): {reason}")
 
 
 class _SweepProgressView:

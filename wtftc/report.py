@@ -257,7 +257,7 @@ def _first_seed_cases(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _style(role: str | None):
-    return {"aftc": ("C0", "-"), "pftc": ("C1", "--"), "reference": ("C3", "-.")}.get(role or "", (None, ":"))
+    return {"aftc": ("C0", "-"), "pftc": ("C1", "--"), "reference": ("C3", "-")}.get(role or "", (None, ":"))
 
 
 def plot_fig5(study_dir: Path, *, t_max: float = 50.0, rated_speed: float = 162.0, out: Path | None = None) -> list[Path]:

@@ -187,6 +187,9 @@ class LocalPoolExecutor:
     def run(self, cases: list[Case]) -> Iterator[CaseOutcome]:
         if not cases:
             return
+        if len(cases) == 1:  # one case: a pool would only add its start-up time
+            yield execute_case(cases[0])
+            return
         self._warm = warm_cases(cases)
         attempts = {c.case_id: 0 for c in cases}
         pending: list[Case] = list(cases)

@@ -303,7 +303,7 @@ def execute_case(case: Case) -> CaseOutcome:
         "seed_index": case.seed_index,
         "seed": str(case.seed),
         "duration": case.duration,
-        "pitch_rate_source": "true",
+        "pitch_rate_source": "true_pitch",
         "config_hash": case.config_hash,
         "code_hash": _code_hash(),
         "package_version": _package_version(),
@@ -346,13 +346,17 @@ def _mean_wind_label(scenario: Scenario) -> float:
     m = scenario.wind.mean
     if m.kind == "constant":
         return float(m.speed)
-    if m.kind == "piecewise_linear":
-        return float(np.mean(m.speeds))
+    if m.kind == "piecewise_linear":  # time-weighted mean over the breakpoints
+        return float(np.trapezoid(m.speeds, m.times) / (m.times[-1] - m.times[0]))
     return math.nan
 
 
 def _ordered(row: dict) -> dict:
     return {k: row.get(k) for k in ROW_COLUMNS}
+
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
@@ -363,6 +367,7 @@ def _atomic_write(path: Path, data: bytes) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         try:

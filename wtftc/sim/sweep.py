@@ -393,15 +393,19 @@ def plan_from_config(
     scen: dict[str, Scenario] = {}
     for n in scenarios or list(st.scenarios):
         try:
-            scen[n] = st.scenarios[n] if n in st.scenarios else load_scenario(n)
+            obj = st.scenarios[n] if n in st.scenarios else load_scenario(n)
         except ConfigError as exc:
             problems.extend(f"--scenario: {p}" for p in exc.problems)
+            continue
+        scen[n if n in st.scenarios else obj.name] = obj  # a YAML path is keyed by its name
     ctrl: dict[str, Any] = {}
     for n in controllers or list(st.controllers):
         try:
-            ctrl[n] = st.controllers[n] if n in st.controllers else load_controller(n)
+            obj = st.controllers[n] if n in st.controllers else load_controller(n)
         except ConfigError as exc:
             problems.extend(f"--controller: {p}" for p in exc.problems)
+            continue
+        ctrl[n if n in st.controllers else obj.name] = obj
     if problems:
         raise ConfigError(problems)
     overridden = any(x is not None for x in (scenarios, controllers, duration, seeds))
