@@ -38,6 +38,7 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, BeforeValidator, Field, ValidationError, model_validator
 
+from wtftc.control.fault_estimator import FaultEstimatorSettings
 from wtftc.errors import ConfigError
 from wtftc.params import Frozen, Scenario, Turbine
 from wtftc.yamlio import LineDict, load_yaml, origin_of
@@ -187,6 +188,9 @@ class LPVRuntime(Frozen):
     wind_source: Literal["estimator", "oracle"] = Field("estimator", description="theta_op from the wind estimator or the true wind")
     fault_source: Literal["estimator", "oracle"] = Field("estimator", description="theta_f from the fault estimator or the truth (AFTC only)")
     discretization: Literal["tustin", "zoh"] = Field("tustin", description="continuous controller -> 100 Hz; our choice")
+    fault_estimator: FaultEstimatorSettings = Field(
+        FaultEstimatorSettings(), description="fault diagnosis settings (issue 7, docs/diagnosis.md)"
+    )
 
 
 class LPVPassive(Frozen):
