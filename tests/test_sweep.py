@@ -1,0 +1,167 @@
+"""Sweeps: deterministic seeds, -j1 == -jN, resume after interruption, corruption checks."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from wtftc.config import ReferenceControllerConfig, load_scenario
+from wtftc.params import Turbine
+from wtftc.sim.executors import LocalPoolExecutor, SerialExecutor
+from wtftc.sim.runner import case_seed
+from wtftc.sim.sweep import plan_sweep, run_sweep
+
+TURBINE = Turbine()
+METRICS = ["ise_omega_g", "ise_beta_dot", "rms_speed_error", "max_overspeed", "mean_power", "pitch_travel"]
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _plan(out, *, duration=8.0, seeds=2, controllers=None):
+    ctrl = controllers or {
+        "reference": ReferenceControllerConfig(),
+        "scheduled": ReferenceControllerConfig(name="scheduled", scheduled=True),
+    }
+    scen = {"nominal7": load_scenario("nominal7"), "fault15": load_scenario("fault15")}
+    return plan_sweep(
+        study="t", turbine=TURBINE, scenarios=scen, controllers=ctrl, seeds=seeds,
+        root_entropy=1234, duration=duration, out_dir=out,
+    )
+
+
+def _metrics(path) -> pd.DataFrame:
+    df = pd.read_csv(Path(path) / "metrics.csv", dtype={"seed": str})
+    return df.set_index("case_id")[["seed", "status", *METRICS]].sort_index()
+
+
+def test_case_seed_depends_only_on_the_case_identity():
+    n7, f15 = load_scenario("nominal7"), load_scenario("fault15")
+    assert case_seed(1, n7, 0) == case_seed(1, n7, 0)
+    assert case_seed(1, n7, 0) != case_seed(1, n7, 1)
+    assert case_seed(1, n7, 0) != case_seed(2, n7, 0)
+    # same wind model: the same realisation at 7 % and 15 % (paired comparison)
+    assert case_seed(1, n7, 0) == case_seed(1, f15, 0)
+    windier = n7.model_copy(update={"wind": n7.wind.model_copy(update={"turbulence_intensity": 0.2})})
+    assert case_seed(1, n7, 0) != case_seed(1, windier, 0)
+
+
+def test_plan_order_does_not_change_the_seeds(tmp_path):
+    a = _plan(tmp_path / "a")
+    scen = {"fault15": load_scenario("fault15"), "nominal7": load_scenario("nominal7")}
+    b = plan_sweep(study="t", turbine=TURBINE, scenarios=scen, controllers={"reference": ReferenceControllerConfig()},
+                   seeds=2, root_entropy=1234, duration=8.0, out_dir=tmp_path / "b")
+    sa = {c.case_id: (c.seed, c.config_hash) for c in a.cases}
+    for c in b.cases:
+        assert sa[c.case_id] == (c.seed, c.config_hash)
+
+
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    summary = run_sweep(_plan(out), SerialExecutor())
+    assert summary.failed == 0 and summary.ran == 8
+    return out
+
+
+def test_pool_is_bit_identical_to_serial(serial_run, tmp_path):
+    ex = LocalPoolExecutor(2)
+    try:
+        summary = run_sweep(_plan(tmp_path), ex)
+    finally:
+        ex.close()
+    assert summary.ran == 8
+    pd.testing.assert_frame_equal(_metrics(tmp_path), _metrics(serial_run), check_exact=True)
+    assert (tmp_path / "resolved_config.yaml").exists()
+    assert "root_entropy: '1234'" in (tmp_path / "resolved_config.yaml").read_text()
+
+
+def test_rerun_skips_finished_and_redoes_corrupt_and_stale(serial_run, tmp_path):
+    import shutil
+
+    shutil.copytree(serial_run, tmp_path / "r")
+    out = tmp_path / "r"
+    s = run_sweep(_plan(out), SerialExecutor())
+    assert (s.ran, s.skipped) == (0, 8)
+    # corrupt one series file, delete another's record
+    h5 = sorted((out / "cases").glob("*.h5"))
+    h5[0].write_bytes(h5[0].read_bytes()[:-100] + b"x" * 100)
+    (out / "cases" / (h5[1].stem + ".done.json")).unlink()
+    s = run_sweep(_plan(out), SerialExecutor())
+    assert (s.ran, s.skipped) == (2, 6)
+    assert s.rerun_reasons == {h5[0].stem: "corrupt series"}
+    pd.testing.assert_frame_equal(_metrics(out), _metrics(serial_run), check_exact=True)
+    # a changed controller makes its cases stale
+    ctrl = {"reference": ReferenceControllerConfig(kp=5.0),
+            "scheduled": ReferenceControllerConfig(name="scheduled", scheduled=True)}
+    s = run_sweep(_plan(out, controllers=ctrl), SerialExecutor())
+    assert s.ran == 4 and set(s.rerun_reasons.values()) == {"stale"}
+
+
+def test_sigkill_of_a_worker_loses_nothing(serial_run, tmp_path):
+    ex = LocalPoolExecutor(2)
+    killed = []
+
+    def progress(p):
+        if p.case_id is not None and not killed:
+            pid = ex.worker_pids()[0]
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    try:
+        summary = run_sweep(_plan(tmp_path), ex, progress=progress)
+    finally:
+        ex.close()
+    assert killed and summary.failed == 0 and summary.ran == 8
+    pd.testing.assert_frame_equal(_metrics(tmp_path), _metrics(serial_run), check_exact=True)
+
+
+def _cli(*args, **kw):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    return subprocess.Popen([sys.executable, "-m", "wtftc.cli", *args], cwd=kw.get("cwd", REPO), env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_sigint_to_the_parent_then_resume_equals_uninterrupted(tmp_path):
+    args = ["simulate", "--scenario", "nominal7,fault15", "--controller", "reference",
+            "--duration", "30", "--seeds", "4", "-j", "2"]
+    ref = _cli(*args, "--out", str(tmp_path / "ref"))
+    assert ref.wait(timeout=600) == 0, ref.stderr.read()
+    out = tmp_path / "int"
+    p = _cli(*args, "--out", str(out))
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list((out / "cases").glob("*.done.json"))) < 2:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    rc = p.wait(timeout=120)
+    done = len(list((out / "cases").glob("*.done.json")))
+    assert rc == 130, p.stderr.read()
+    assert 2 <= done < 8, "interrupt came too late to test a resume"
+    assert not list((out / "cases").glob(".*.tmp")), "a temp file was left behind"
+    p2 = _cli(*args, "--out", str(out))
+    assert p2.wait(timeout=600) == 0
+    assert f"{done} of 8 cases already finished" in p2.stderr.read()
+    pd.testing.assert_frame_equal(_metrics(out), _metrics(tmp_path / "ref"), check_exact=True)
+
+
+@pytest.mark.dask
+def test_dask_local_cluster_is_bit_identical(serial_run, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from wtftc.sim.executors import DaskExecutor
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                                  dashboard_address=None, processes=True) as cluster:
+        ex = DaskExecutor(cluster.scheduler_address)
+        try:
+            summary = run_sweep(_plan(tmp_path), ex)
+        finally:
+            ex.close()
+    assert summary.ran == 8 and summary.failed == 0
+    pd.testing.assert_frame_equal(_metrics(tmp_path), _metrics(serial_run), check_exact=True)
+    assert np.all(_metrics(tmp_path).status == "ok")
