@@ -97,7 +97,8 @@ P_LAM_HI = 23
 P_B_LO = 24
 P_B_HI = 25
 P_OVERSPEED = 26  # omega_g limit [rad/s]
-N_P = 27
+P_ZONE = 27  # half-width of the tower-shadow zone in azimuth [rad] (half steps there); -1: none
+N_P = 28
 
 # --- state vector layout (float64, length N_X)
 X_WR, X_WG, X_TH = 0, 1, 2  # drive train
@@ -130,12 +131,26 @@ def drive_train_matrices(turbine: Turbine) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation for an input held over the step: (Phi, Gamma)."""
+    phi, gam, _ = _foh(a, b, h)
+    return phi, gam
+
+
+def _foh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact step for an input u(tau) = u_mean + u_slope*(tau - h/2): (Phi, Gamma, Gamma_slope).
+
+    x(h) = Phi x(0) + Gamma u_mean + Gamma_slope u_slope.
+    """
     n, m = b.shape
-    big = np.zeros((n + m, n + m))
+    big = np.zeros((n + 2 * m, n + 2 * m))
     big[:n, :n] = a * h
-    big[:n, n:] = b * h
+    big[:n, n : n + m] = b * h
+    big[n : n + m, n + m :] = np.eye(m) * h
     e = scipy.linalg.expm(big)
-    return np.ascontiguousarray(e[:n, :n]), np.ascontiguousarray(e[:n, n:])
+    phi = e[:n, :n]
+    gam = e[:n, n : n + m]
+    g_tau = e[:n, n + m :]  # integral of e^{A(h-tau)} B tau dtau
+    return np.ascontiguousarray(phi), np.ascontiguousarray(gam), np.ascontiguousarray(g_tau - 0.5 * h * gam)
 
 
 def tower_matrices(turbine: Turbine) -> tuple[np.ndarray, np.ndarray]:
@@ -173,6 +188,7 @@ def plant_params(turbine: Turbine, scenario: Scenario, surface: CpSurface) -> np
     v[P_LAM_LO], v[P_LAM_HI] = surface.lambda_range
     v[P_B_LO], v[P_B_HI] = surface.beta_range
     v[P_OVERSPEED] = 1.5 * g.rated_speed
+    v[P_ZONE] = min(math.pi / 2, 4.0 * tw.blade_distance / a.radius) if w.tower_shadow else -1.0
     return v
 
 
@@ -244,9 +260,57 @@ def _converter_step(tg, ref, tau, rate, h):
     return tg_end, integral / h
 
 
+N_FAC = 8192  # points of the cumulative blade-wind-factor table over one revolution
+
+
+def factor_table(turbine: Turbine, scenario: Scenario) -> np.ndarray:
+    """Cumulative integral over psi of the blade wind factor (shear + shadow) [rad].
+
+    ``cum[j]`` = integral from 0 to j*2pi/N_FAC of 1 + w_s + w_t (exact for the
+    piecewise-linear factor through 16 points per cell), so the kernel gets the
+    exact mean factor of each blade over a plant step, however sharp the
+    tower-shadow pulse.
+    """
+    a, tw, w = turbine.aerodynamics, turbine.tower, scenario.wind
+    sub = 16
+    psi = np.linspace(0.0, 2.0 * math.pi, N_FAC * sub + 1)
+    f = np.array(
+        [blade_wind_factor(q, a.radius, tw.hub_height, w.shear_exponent, tw.radius, tw.blade_distance, w.shear, w.tower_shadow) for q in psi]
+    )
+    seg = 0.5 * (f[1:] + f[:-1]) * np.diff(psi)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    return np.ascontiguousarray(cum[::sub])
+
+
 @nb.njit(cache=True)
-def _aero(x, v_r, p, surf, out):
-    """Rotor torque and thrust from the three blades; out = [T_a, F, v_eff]; returns status."""
+def _cum_factor(cum, psi):
+    n = cum.shape[0] - 1
+    two_pi = 2.0 * math.pi
+    nw = math.floor(psi / two_pi)
+    r = (psi - nw * two_pi) / two_pi * n
+    i = int(r)
+    if i >= n:
+        i = n - 1
+    fr = r - i
+    return nw * cum[n] + cum[i] + fr * (cum[i + 1] - cum[i])
+
+
+@nb.njit(cache=True)
+def _mean_factor(cum, psi0, psi1):
+    """Mean blade wind factor over the azimuth interval [psi0, psi1] [-]."""
+    d = psi1 - psi0
+    if d > 1e-9:
+        return (_cum_factor(cum, psi1) - _cum_factor(cum, psi0)) / d
+    n = cum.shape[0] - 1
+    return (_cum_factor(cum, psi0 + 1e-6) - _cum_factor(cum, psi0)) / 1e-6 if n > 0 else 1.0
+
+
+@nb.njit(cache=True)
+def _aero(x, v_r, fac, p, surf, out):
+    """Rotor torque and thrust from the three blades; out = [T_a, F, v_eff]; returns status.
+
+    fac: per-blade wind factors 1 + w_s + w_t (:mod:`wtftc.wind`).
+    """
     wr = x[X_WR]
     if not (wr > 0.0):
         return 5 if wr == wr else 1
@@ -256,11 +320,7 @@ def _aero(x, v_r, p, surf, out):
     f = 0.0
     ve = 0.0
     for i in range(3):
-        psi = x[X_PSI] + i * (2.0 * math.pi / 3.0)
-        fac = blade_wind_factor(
-            psi, rad, p[P_HUB], p[P_SHEAR_M], p[P_TWR_A], p[P_TWR_K], p[P_SHEAR_ON] > 0.5, p[P_SHADOW_ON] > 0.5
-        )
-        vf = v_r * fac
+        vf = v_r * fac[i]
         ve += vf
         v = vf - x[X_VT]
         if not (v > 0.0):
@@ -281,6 +341,100 @@ def _aero(x, v_r, p, surf, out):
 
 
 @nb.njit(cache=True)
+def _step_factors(cum, x, h, fac):
+    psi0 = x[X_PSI]
+    psi1 = psi0 + h * x[X_WR]
+    for i in range(3):
+        off = i * (2.0 * math.pi / 3.0)
+        fac[i] = _mean_factor(cum, psi0 + off, psi1 + off)
+
+
+@nb.njit(cache=True)
+def _hermite(y0, d0, y1, d1, h, th):
+    """Cubic Hermite interpolation on [0, h] at the fraction th [-]."""
+    t2 = th * th
+    t3 = t2 * th
+    return (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + th) * h * d0 + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * h * d1
+
+
+@nb.njit(cache=True)
+def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, phi_dt, gam_dt, gsl_dt, phi_dh, gam_dh, phi_tw, gam_tw, gsl_tw,
+               cum, p, surf, aer, fac, fac2, xq, mst):
+    """One step of the mechanics over h: drive train (2)-(4), tower, azimuth, with T_a and F (1).
+
+    T_a and F are taken linear in time over the step (mean, slope), from two
+    evaluations at the quarter points, each with the blades' exact mean wind
+    factor over its half step; the linear parts are then stepped exactly for
+    that input (first-order hold). x is updated in place (pitch set to b1).
+    """
+    psi0 = x[X_PSI]
+    psi1 = psi0 + h * x[X_WR]
+    psim = 0.5 * (psi0 + psi1)
+    for i in range(3):
+        off = i * (2.0 * math.pi / 3.0)
+        fac[i] = _mean_factor(cum, psi0 + off, psim + off)
+        fac2[i] = _mean_factor(cum, psim + off, psi1 + off)
+    tower_on = p[P_TOWER_ON] > 0.5
+    # predictor: end state with the extrapolated torque and thrust of the last step
+    ta_p = mst[0] + mst[1] * h
+    f_p = mst[2] + mst[3] * h
+    wr_p = (phi_dt[lev, 0, 0] * x[0] + phi_dt[lev, 0, 1] * x[1] + phi_dt[lev, 0, 2] * x[2]
+            + gam_dt[lev, 0, 0] * ta_p + gam_dt[lev, 0, 1] * tg_mean)
+    vt_p = 0.0
+    if tower_on:
+        vt_p = phi_tw[lev, 1, 0] * x[X_XT] + phi_tw[lev, 1, 1] * x[X_VT] + gam_tw[lev, 1] * f_p
+    xq[X_WR] = 0.75 * x[X_WR] + 0.25 * wr_p
+    xq[X_VT] = 0.75 * x[X_VT] + 0.25 * vt_p
+    for i in range(3):
+        xq[X_B + i] = bq1[i]
+    st = _aero(xq, 0.75 * v_a + 0.25 * v_b, fac, p, surf, aer)
+    if st != 0:
+        return st
+    ta_a = aer[0]
+    f_a = aer[1]
+    xq[X_WR] = 0.25 * x[X_WR] + 0.75 * wr_p
+    xq[X_VT] = 0.25 * x[X_VT] + 0.75 * vt_p
+    for i in range(3):
+        xq[X_B + i] = bq3[i]
+    st = _aero(xq, 0.25 * v_a + 0.75 * v_b, fac2, p, surf, aer)
+    if st != 0:
+        return st
+    # corrector: exact step of the linear parts for the linear-in-time input
+    ta_m = 0.5 * (ta_a + aer[0])
+    ta_s = (aer[0] - ta_a) / (0.5 * h)
+    f_m = 0.5 * (f_a + aer[1])
+    f_s = (aer[1] - f_a) / (0.5 * h)
+    mst[0] = ta_m
+    mst[1] = ta_s
+    mst[2] = f_m
+    mst[3] = f_s
+    wr0 = x[X_WR]
+    wg0 = x[X_WG]
+    x0 = x[0]
+    x1 = x[1]
+    x2 = x[2]
+    for r in range(3):
+        x[r] = (phi_dt[lev, r, 0] * x0 + phi_dt[lev, r, 1] * x1 + phi_dt[lev, r, 2] * x2
+                + gam_dt[lev, r, 0] * ta_m + gam_dt[lev, r, 1] * tg_mean + gsl_dt[lev, r] * ta_s)
+    # ise_omega_g by Simpson's rule, with the half-step state
+    wmid = (phi_dh[lev, 1, 0] * x0 + phi_dh[lev, 1, 1] * x1 + phi_dh[lev, 1, 2] * x2
+            + gam_dh[lev, 1, 0] * (ta_m - 0.25 * h * ta_s) + gam_dh[lev, 1, 1] * tg_mean)
+    wnom = p[P_WG_NOM]
+    e0 = wg0 - wnom
+    em = wmid - wnom
+    e1 = x[X_WG] - wnom
+    mst[4] += h / 6.0 * (e0 * e0 + 4.0 * em * em + e1 * e1)
+    if tower_on:
+        xt = phi_tw[lev, 0, 0] * x[X_XT] + phi_tw[lev, 0, 1] * x[X_VT] + gam_tw[lev, 0] * f_m + gsl_tw[lev, 0] * f_s
+        x[X_VT] = phi_tw[lev, 1, 0] * x[X_XT] + phi_tw[lev, 1, 1] * x[X_VT] + gam_tw[lev, 1] * f_m + gsl_tw[lev, 1] * f_s
+        x[X_XT] = xt
+    x[X_PSI] = psi0 + 0.5 * h * (wr0 + x[X_WR])
+    for i in range(3):
+        x[X_B + i] = b1[i]
+    return 0
+
+
+@nb.njit(cache=True)
 def _run(
     x,
     p,
@@ -294,6 +448,11 @@ def _run(
     gam_dt,
     phi_tw,
     gam_tw,
+    phi_dh,
+    gam_dh,
+    gsl_dt,
+    gsl_tw,
+    cum,
     d_pitch,
     d_conv,
     kind,
@@ -326,15 +485,26 @@ def _run(
     for j in range(nb_c):
         buf_t[j] = u0[U_T_G]
     pf = np.zeros((3, 4))  # pitch ZOH per blade
+    pfh = np.zeros((3, 2))  # rate row of the half-step ZOH (Simpson's rule for the metric)
     last_alpha = np.full(3, -1.0)
     wn_b = np.empty(3)
     ze_b = np.empty(3)
-    wnom = p[P_WG_NOM]
     ise_w = 0.0
     ise_b = 0.0
-    status = _aero(x, v_rotor[0], p, surf, aer)
+    fac = np.ones(3)
+    fac2 = np.ones(3)
+    xq = np.zeros(N_X)
+    _step_factors(cum, x, h, fac)
+    status = _aero(x, v_rotor[0], fac, p, surf, aer)
     if status != 0:
         return status, 0, ise_w, ise_b
+    # persistent mechanics data: T_a mean and slope of the last step, F mean and slope, ise_omega_g
+    mst = np.array([aer[0], 0.0, aer[1], 0.0, 0.0])
+    bstart = np.zeros(3)
+    bdstart = np.zeros(3)
+    bend = np.zeros(3)
+    bq1 = np.zeros(3)
+    bq3 = np.zeros(3)
     m = 0  # global plant-step counter
     k_out = 0
     for k in range(n_samples):
@@ -353,6 +523,9 @@ def _run(
                 pf[i, 1] = f01
                 pf[i, 2] = f10
                 pf[i, 3] = f11
+                g00, g01, g10, g11 = _pitch_zoh(wn, ze_b[i], 0.5 * h)
+                pfh[i, 0] = g10
+                pfh[i, 1] = g11
                 last_alpha[i] = al
         # measurements with noise, paper II-E
         y[Y_OMEGA_R] = x[X_WR] + noise[k, 0]
@@ -386,8 +559,7 @@ def _run(
             buf_t[m % nb_c] = tg_ref
             # ----- pitch (5) with rate and range limits
             rate = p[P_RATE]
-            bd2_0 = 0.0
-            bd2_1 = 0.0
+            bd2 = 0.0  # integral over the step of the blade-mean beta_dot^2 [rad^2/s]
             for i in range(3):
                 br = buf_b[(m - d_pitch) % nb_p, i]
                 b0 = x[X_B + i]
@@ -397,10 +569,12 @@ def _run(
                 if abs(bd0) >= rate * (1.0 - 1e-12) and acc * bd0 > 0.0:
                     b1 = b0 + (rate if bd0 > 0.0 else -rate) * h
                     bd1 = rate if bd0 > 0.0 else -rate
+                    bdm = bd1
                 else:
                     e0 = b0 - br
                     b1 = br + pf[i, 0] * e0 + pf[i, 1] * bd0
                     bd1 = pf[i, 2] * e0 + pf[i, 3] * bd0
+                    bdm = min(max(pfh[i, 0] * e0 + pfh[i, 1] * bd0, -rate), rate)
                     if bd1 > rate:
                         bd1 = rate
                         b1 = min(b1, b0 + rate * h)
@@ -415,54 +589,51 @@ def _run(
                     bd1 = 0.0
                 xp[X_B + i] = b1
                 xp[X_BD + i] = bd1
-                bd2_0 += bd0 * bd0
-                bd2_1 += bd1 * bd1
+                bd2 += h / 6.0 * (bd0 * bd0 + 4.0 * bdm * bdm + bd1 * bd1) / 3.0  # Simpson
             # ----- converter (7)
             tg1, tg_mean = _converter_step(x[X_TG], buf_t[(m - d_conv) % nb_c], p[P_TAU_G], p[P_TG_RATE], h)
             xp[X_TG] = tg1
-            # ----- predictor: drive train and tower with T_a, F at the step start
-            ta0 = aer[0]
-            f0 = aer[1]
-            for r in range(3):
-                xp[r] = phi_dt[r, 0] * x[0] + phi_dt[r, 1] * x[1] + phi_dt[r, 2] * x[2] + gam_dt[r, 0] * ta0 + gam_dt[r, 1] * tg_mean
-            if p[P_TOWER_ON] > 0.5:
-                xp[X_XT] = phi_tw[0, 0] * x[X_XT] + phi_tw[0, 1] * x[X_VT] + gam_tw[0] * f0
-                xp[X_VT] = phi_tw[1, 0] * x[X_XT] + phi_tw[1, 1] * x[X_VT] + gam_tw[1] * f0
-            xp[X_PSI] = x[X_PSI] + 0.5 * h * (x[X_WR] + xp[X_WR])
-            # rotor wind at the step end (linear between samples)
-            w_end = (js + 1.0) / n_sub
-            v_end = (1.0 - w_end) * v_rotor[k] + w_end * v_rotor[k + 1]
-            status = _aero(xp, v_end, p, surf, aer)
-            if status != 0:
-                return status, k, ise_w, ise_b
-            # ----- corrector: trapezoid of T_a and F over the step
-            ta_m = 0.5 * (ta0 + aer[0])
-            f_m = 0.5 * (f0 + aer[1])
-            for r in range(3):
-                xp[r] = phi_dt[r, 0] * x[0] + phi_dt[r, 1] * x[1] + phi_dt[r, 2] * x[2] + gam_dt[r, 0] * ta_m + gam_dt[r, 1] * tg_mean
-            if p[P_TOWER_ON] > 0.5:
-                xt = phi_tw[0, 0] * x[X_XT] + phi_tw[0, 1] * x[X_VT] + gam_tw[0] * f_m
-                xp[X_VT] = phi_tw[1, 0] * x[X_XT] + phi_tw[1, 1] * x[X_VT] + gam_tw[1] * f_m
-                xp[X_XT] = xt
-            xp[X_PSI] = x[X_PSI] + 0.5 * h * (x[X_WR] + xp[X_WR])
-            # metrics: trapezoid at full rate
-            e0 = x[X_WG] - wnom
-            e1 = xp[X_WG] - wnom
-            ise_w += 0.5 * h * (e0 * e0 + e1 * e1)
-            ise_b += 0.5 * h * (bd2_0 + bd2_1) / 3.0 * deg * deg
-            for r in range(N_X):
-                x[r] = xp[r]
+            # ----- mechanics (aero, drive train, tower, azimuth); two half steps while a blade
+            # passes the tower shadow, whose pulse is sharp
+            nm = 1
+            if p[P_ZONE] > 0.0:
+                for i in range(3):
+                    q = (x[X_PSI] + i * (2.0 * math.pi / 3.0)) % (2.0 * math.pi)
+                    if abs(q - math.pi) < p[P_ZONE]:
+                        nm = 2
+            w0 = js / n_sub
+            w1 = (js + 1.0) / n_sub
+            v0 = (1.0 - w0) * v_rotor[k] + w0 * v_rotor[k + 1]
+            v1 = (1.0 - w1) * v_rotor[k] + w1 * v_rotor[k + 1]
+            for i in range(3):
+                bstart[i] = x[X_B + i]
+                bdstart[i] = x[X_BD + i]
+            for jm in range(nm):
+                fa = jm / nm
+                fb = (jm + 1.0) / nm
+                for i in range(3):  # pitch inside the step: cubic Hermite through both ends
+                    bend[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fb)
+                    bq1[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + 0.25 * (fb - fa))
+                    bq3[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + 0.75 * (fb - fa))
+                status = _mech_step(
+                    x, bend, bq1, bq3, tg_mean, v0 + fa * (v1 - v0), v0 + fb * (v1 - v0), h / nm, nm - 1,
+                    phi_dt, gam_dt, gsl_dt, phi_dh, gam_dh, phi_tw, gam_tw, gsl_tw,
+                    cum, p, surf, aer, fac, fac2, xq, mst,
+                )
+                if status != 0:
+                    return status, k, mst[4], ise_b
+            ise_b += bd2 * deg * deg
+            for i in range(3):
+                x[X_BD + i] = xp[X_BD + i]
+            x[X_TG] = xp[X_TG]
             if x[X_PSI] > 2.0 * math.pi:
                 x[X_PSI] -= 2.0 * math.pi
             if not (x[X_WG] == x[X_WG]) or not (abs(x[X_TH]) < 1e3):
-                return 1, k, ise_w, ise_b
+                return 1, k, mst[4], ise_b
             if x[X_WG] > p[P_OVERSPEED]:
-                return 2, k, ise_w, ise_b
-            status = _aero(x, v_end, p, surf, aer)
-            if status != 0:
-                return status, k, ise_w, ise_b
+                return 2, k, mst[4], ise_b
             m += 1
-    return 0, n_samples, ise_w, ise_b
+    return 0, n_samples, mst[4], ise_b
 
 
 # --------------------------------------------------------------------------- Python side
@@ -502,8 +673,9 @@ def initial_state(turbine: Turbine, surface: CpSurface, v0: float, plant: np.nda
     x[X_TG] = t_g
     if turbine.tower.enabled:  # static deflection under the thrust
         aer = np.zeros(3)
+        fac = np.ones(3)
         for _ in range(3):
-            _aero(x, v0, plant, surface.packed, aer)
+            _aero(x, v0, fac, plant, surface.packed, aer)
             x[X_XT] = aer[1] / (turbine.tower.modal_mass * turbine.tower.omega**2)
     return x
 
@@ -535,9 +707,19 @@ def prepare(
     noise = np.random.default_rng(s_noise).standard_normal((n + 1, 6)) * std if me.enabled else np.zeros((n + 1, 6))
     h = ts / n_sub
     a, b = drive_train_matrices(turbine)
-    phi_dt, gam_dt = _zoh(a, b, h)
     at, bt = tower_matrices(turbine)
-    phi_tw, gam_tw = _zoh(at, bt, h)
+    lv = [h, 0.5 * h]  # level 0: the plant step; level 1: half steps in the tower-shadow zone
+    fo = [_foh(a, b, hh) for hh in lv]
+    zh = [_zoh(a, b, 0.5 * hh) for hh in lv]
+    ft = [_foh(at, bt, hh) for hh in lv]
+    phi_dt = np.stack([f[0] for f in fo])
+    gam_dt = np.stack([f[1] for f in fo])
+    gsl_dt = np.stack([f[2][:, 0] for f in fo])
+    phi_dh = np.stack([z[0] for z in zh])
+    gam_dh = np.stack([z[1] for z in zh])
+    phi_tw = np.stack([f[0] for f in ft])
+    gam_tw = np.stack([f[1][:, 0] for f in ft])
+    gsl_tw = np.stack([f[2][:, 0] for f in ft])
     plant = plant_params(turbine, scenario, surface)
     x0 = initial_state(turbine, surface, float(ws.v_rotor[0]), plant)
     return PlantInputs(
@@ -551,12 +733,17 @@ def prepare(
         alpha=np.ascontiguousarray(alpha),
         noise=np.ascontiguousarray(noise),
         phi_dt=phi_dt,
-        gam_dt=np.ascontiguousarray(gam_dt),
+        gam_dt=gam_dt,
+        phi_dh=phi_dh,
+        gsl_dt=gsl_dt,
+        gsl_tw=gsl_tw,
+        gam_dh=gam_dh,
         phi_tw=phi_tw,
-        gam_tw=np.ascontiguousarray(gam_tw[:, 0]),
+        gam_tw=gam_tw,
         d_pitch=int(round(turbine.pitch.delay / h)),
         d_conv=int(round(turbine.converter.delay / h)),
         x0=x0,
+        fac_cum=factor_table(turbine, scenario),
     )
 
 
@@ -612,7 +799,7 @@ def simulate(
     t_k = time.perf_counter()
     status, k_end, ise_w, ise_b = _run(
         x, pin.plant, pin.surface.packed, n, n_sub, pin.wind.v_rotor, pin.alpha, pin.noise,
-        pin.phi_dt, pin.gam_dt, pin.phi_tw, pin.gam_tw, pin.d_pitch, pin.d_conv,
+        pin.phi_dt, pin.gam_dt, pin.phi_tw, pin.gam_tw, pin.phi_dh, pin.gam_dh, pin.gsl_dt, pin.gsl_tw, pin.fac_cum, pin.d_pitch, pin.d_conv,
         int(controller.kind), cparams, cstate, u0, decimation, out_f, out_b,
     )
     kernel_time = time.perf_counter() - t_k
