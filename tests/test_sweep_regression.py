@@ -1,0 +1,147 @@
+"""CI metric regression: a short study against committed baselines (issue 8).
+
+The study: both air contents (scenarios ``nominal7`` and ``fault15`` with their
+18 -> 25 -> 18 m/s mean-wind triangle compressed into the run), 300 s, 2 seeds,
+every controller that can be built (the reference PI, its gain-scheduled
+variant, and the AFTC / PFTC once they exist). It runs through the same sweep
+code as ``make table1``.
+
+Its metrics are compared with ``tests/baselines/ci_metrics.csv``. Tolerance:
+relative 1e-6 on every metric. The runs are deterministic (same seeds, same
+compiled code), so on one machine they match to the last bit; 1e-6 leaves
+room for floating-point reassociation across CPUs and numba/LLVM versions,
+while any change of the model, the wind, a controller or a metric moves them
+by far more. A deliberate change is a visible diff of the CSV:
+
+    WTFTC_UPDATE_BASELINES=1 .venv/bin/pytest tests/test_sweep_regression.py
+
+rewrites the baseline (then review ``git diff tests/baselines`` and commit it).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from wtftc.config import ReferenceControllerConfig, load_controller, load_scenario
+from wtftc.errors import WtftcError
+from wtftc.params import Turbine
+from wtftc.sim.executors import SerialExecutor
+from wtftc.sim.sweep import plan_sweep, run_sweep
+
+BASELINE = Path(__file__).parent / "baselines" / "ci_metrics.csv"
+DURATION = 300.0
+SEEDS = 2
+RTOL = 1e-6
+METRICS = ["ise_omega_g", "ise_beta_dot", "rms_speed_error", "max_overspeed", "pitch_travel", "mean_power"]
+TURBINE = Turbine()
+
+
+def _scenarios():
+    out = {}
+    for name in ("nominal7", "fault15"):
+        sc = load_scenario(name)
+        m = sc.wind.mean
+        scale = DURATION / m.times[-1]
+        mean = m.model_copy(update={"times": [t * scale for t in m.times]})
+        out[name] = sc.model_copy(update={"wind": sc.wind.model_copy(update={"mean": mean})})
+    return out
+
+
+def _controllers():
+    from wtftc.control.factory import build_controller
+
+    ctrl = {
+        "reference": ReferenceControllerConfig(),
+        "reference_scheduled": ReferenceControllerConfig(name="reference_scheduled", scheduled=True),
+    }
+    missing = []
+    for name in ("aftc", "pftc"):
+        cfg = load_controller(name)
+        try:
+            build_controller(cfg, TURBINE, load_scenario("nominal7"))
+        except WtftcError:
+            missing.append(name)
+            continue
+        ctrl[name] = cfg
+    return ctrl, missing
+
+
+@pytest.fixture(scope="module")
+def ci_metrics(tmp_path_factory):
+    ctrl, missing = _controllers()
+    plan = plan_sweep(
+        study="ci", turbine=TURBINE, scenarios=_scenarios(), controllers=ctrl, seeds=SEEDS,
+        root_entropy=2010, duration=DURATION, out_dir=tmp_path_factory.mktemp("ci"),
+    )
+    summary = run_sweep(plan, SerialExecutor())
+    assert summary.failed == 0
+    df = pd.DataFrame(summary.rows)
+    df.attrs["missing"] = missing
+    return df
+
+
+def test_ci_metrics_match_the_baseline(ci_metrics):
+    cols = ["case_id", "status", *METRICS]
+    got = ci_metrics[cols].set_index("case_id").sort_index()
+    if os.environ.get("WTFTC_UPDATE_BASELINES"):
+        BASELINE.parent.mkdir(parents=True, exist_ok=True)
+        got.to_csv(BASELINE, float_format="%.10g")
+        pytest.skip(f"baseline rewritten: {BASELINE}")
+    assert BASELINE.exists(), "no baseline; create it with WTFTC_UPDATE_BASELINES=1"
+    want = pd.read_csv(BASELINE, index_col="case_id").sort_index()
+    new = sorted(set(got.index) - set(want.index))
+    gone = sorted(set(want.index) - set(got.index))
+    assert not gone, f"cases in the baseline that no longer run: {gone}"
+    assert not new, f"cases without a baseline (update it deliberately): {new}"
+    assert (got.status == want.status).all()
+    bad = []
+    for c in METRICS:
+        rel = np.abs(got[c] - want[c]) / np.maximum(np.abs(want[c]), 1e-300)
+        for cid in rel.index[rel > RTOL]:
+            bad.append(f"{cid}: {c} = {got.at[cid, c]:.10g}, baseline {want.at[cid, c]:.10g} (rel {rel[cid]:.1e})")
+    assert not bad, "metrics moved (WTFTC_UPDATE_BASELINES=1 to accept):\n" + "\n".join(bad)
+
+
+def _mean(df, controller, scenario, col):
+    sub = df[(df.controller == controller) & (df.scenario == scenario)]
+    return float(sub[col].mean())
+
+
+@pytest.mark.paper
+def test_paper_claim3_pi_degrades_at_high_air_content(ci_metrics):
+    """Paper Sec. IV claim 3: the PI, tuned for the nominal pitch, degrades badly at 15 %.
+
+    Paper: pitch activity x9.2 and speed error x1.13 (Table I, 10.71/1.17 and
+    1.79/1.59). Ours holds in the stronger form: above about 21 m/s the
+    unscheduled PI is unstable with the slow faulty actuator (its loop gain
+    grows with |dT_a/dbeta| along the trajectory), so both ratios are larger.
+    """
+    df = ci_metrics
+    pitch = _mean(df, "reference", "fault15", "ise_beta_dot") / _mean(df, "reference", "nominal7", "ise_beta_dot")
+    speed = _mean(df, "reference", "fault15", "ise_omega_g") / _mean(df, "reference", "nominal7", "ise_omega_g")
+    assert pitch > 5.0
+    assert speed > 1.1
+
+
+@pytest.mark.paper
+def test_gain_scheduling_removes_the_pi_instability(ci_metrics):
+    """Not in the paper: the scheduled PI keeps its crossover fixed, so it stays stable at 15 %."""
+    df = ci_metrics
+    assert _mean(df, "reference_scheduled", "fault15", "ise_omega_g") < _mean(df, "reference", "fault15", "ise_omega_g")
+
+
+@pytest.mark.paper
+def test_paper_claim1_speed_error_ordering(ci_metrics):
+    """Paper claim 1: AFTC < PFTC < PI on int e^2 at both air contents (when the LPV controllers exist)."""
+    df = ci_metrics
+    present = set(df.controller)
+    if not {"aftc", "pftc"} <= present:
+        pytest.skip(f"LPV controllers not available yet: {df.attrs.get('missing')}")
+    for s in ("nominal7", "fault15"):
+        a, p, r = (_mean(df, c, s, "ise_omega_g") for c in ("aftc", "pftc", "reference"))
+        assert a < p < r, s
