@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from pathlib import Path
 
 _PKG = Path(__file__).resolve().parent
@@ -41,12 +42,9 @@ def configure_numba_cache() -> None:
         return
     d = cache_root() / "numba" / source_hash()
     os.environ["NUMBA_CACHE_DIR"] = str(d)
-    try:  # numba may already be imported; its config is read when a cache is made
-        import numba.core.config as _cfg
-
+    _cfg = sys.modules.get("numba.core.config")
+    if _cfg is not None:  # numba imported before wtftc: its config is read when a cache is made
         _cfg.CACHE_DIR = str(d)
-    except Exception:  # pragma: no cover - numba missing is an install error elsewhere
-        pass
 
 
 configure_numba_cache()

@@ -38,7 +38,7 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, BeforeValidator, Field, ValidationError, model_validator
 
-from wtftc.control.fault_estimator import FaultEstimatorSettings
+from wtftc.control.fault_estimator_settings import FaultEstimatorSettings
 from wtftc.errors import ConfigError
 from wtftc.params import Frozen, Scenario, Turbine
 from wtftc.yamlio import LineDict, load_yaml, origin_of
