@@ -43,6 +43,8 @@ table1: $(STAMP)
 	$(BIN)/wtftc simulate --study table1
 	$(BIN)/wtftc table --study table1
 	$(BIN)/wtftc plot fig5 --study table1
+	$(BIN)/wtftc simulate --study airsweep
+	$(BIN)/wtftc plot sweep --study airsweep --out results/table1/air_content_sweep.png
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

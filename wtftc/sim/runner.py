@@ -50,6 +50,7 @@ __all__ = [
     "case_id_for",
     "case_seed",
     "config_hash",
+    "model_code_hash",
     "make_case",
     "execute_case",
     "store_outcome",
@@ -140,6 +141,32 @@ def case_seed(root_entropy: int, scenario: Scenario, seed_index: int) -> int:
     return int(ss.generate_state(1, dtype=np.uint64)[0])
 
 
+#: Package files whose change can change a simulated case (hashed into the config hash).
+MODEL_SOURCES: tuple[str, ...] = (
+    "params.py", "wind.py", "metrics.py", "_jit.py", "turbine", "control", "data",
+    "sim/kernel.py", "sim/result.py", "sim/interface.py", "sim/runner.py",
+)
+
+
+def model_code_hash() -> str:
+    """SHA-256 (16 hex digits) of the sources that determine a case's numbers.
+
+    The plant, wind, controllers, kernel, metrics and data files
+    (:data:`MODEL_SOURCES`); not the CLI, the configs loader, the sweep
+    machinery or the report, so editing those does not invalidate results.
+    """
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for rel in MODEL_SOURCES:
+        p = root / rel
+        files = sorted(q for q in p.rglob("*") if q.is_file() and "__pycache__" not in q.parts) if p.is_dir() else [p]
+        for q in files:
+            if q.exists():
+                h.update(q.relative_to(root).as_posix().encode())
+                h.update(q.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _spec_digest(spec: ControllerSpec) -> str:
     h = hashlib.sha256()
     h.update(str(int(spec.kind)).encode())
@@ -162,7 +189,8 @@ def config_hash(
 
     The resolved turbine, scenario and controller configs, the built
     controller's numbers (so a re-synthesised controller invalidates its
-    cases), the seed, the duration and the decimation.
+    cases), the seed, the duration, the decimation and the model sources
+    (:func:`model_code_hash`, so a changed kernel invalidates old results).
     """
     cfg_dump = controller_cfg.model_dump(mode="json") if hasattr(controller_cfg, "model_dump") else str(controller_cfg)
     return _sha(
@@ -174,6 +202,7 @@ def config_hash(
             "seed": int(seed),
             "duration": float(duration),
             "decimation": int(decimation),
+            "model_code": _model_code_hash_cached(),
         }
     )[:16]
 
@@ -243,6 +272,15 @@ def make_case(
         root_entropy=int(root_entropy),
         controller_config=cdump,
     )
+
+
+_MODEL_HASH: list[str] = []
+
+
+def _model_code_hash_cached() -> str:
+    if not _MODEL_HASH:
+        _MODEL_HASH.append(model_code_hash())
+    return _MODEL_HASH[0]
 
 
 def _package_version() -> str:
