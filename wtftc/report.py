@@ -323,8 +323,12 @@ def plot_air_content_sweep(study_dir: Path, tab: Table1 | None = None, *, out: P
     for c, sub in f.groupby("controller", sort=False):
         sub = sub.sort_values("air_content_pct")
         color, ls = _style(controller_role(c))
+        div = sub.n_diverged > 0
         for a, m in zip(axes, ("speed_error", "pitch_rate"), strict=True):
             a.errorbar(sub.air_content_pct, sub[f"{m}_norm"], yerr=sub[f"{m}_ci95"].fillna(0.0), color=color, ls=ls, marker="o", capsize=3, label=c)
+            if div.any():
+                a.plot(sub.air_content_pct[div], sub[f"{m}_norm"][div], "kx", ms=10, mew=2,
+                       label=f"{c}: diverged run(s), integral up to t_end")
     c0, s0 = tab.normalized_to
     axes[0].set_ylabel(f"int e^2 / ({c0} at {s0}) [-]")
     axes[1].set_ylabel(f"int beta_dot^2 / ({c0} at {s0}) [-]")
@@ -332,6 +336,7 @@ def plot_air_content_sweep(study_dir: Path, tab: Table1 | None = None, *, out: P
         a.set_xlabel("air content in the pitch oil [%]")
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
+    axes[0].set_yscale("log")
     axes[1].set_yscale("log")
     fig.tight_layout()
     p = Path(out) if out else d / "air_content_sweep.png"
