@@ -240,6 +240,77 @@ def _pitch_zoh(wn, zeta, h):
 
 
 @nb.njit(cache=True)
+def _pitch_free(b0, bd0, br, wn, ze, t):
+    f00, f01, f10, f11 = _pitch_zoh(wn, ze, t)
+    e0 = b0 - br
+    return br + f00 * e0 + f01 * bd0, f10 * e0 + f11 * bd0
+
+
+@nb.njit(cache=True)
+def _pitch_limited(b0, bd0, br, wn, ze, rate, h):
+    """Exact step of (5) with the slew limit |beta'| <= rate, over h.
+
+    Alternates saturated motion (beta' = +-rate while the free dynamics push
+    outward; the exit time is explicit because beta is linear there) and free
+    motion (closed form, with the first crossing of |beta'| = rate found by
+    bisection). Returns (beta, beta', integral of beta'^2 over h).
+    """
+    b = b0
+    bd = bd0
+    t_rem = h
+    integ = 0.0
+    w2 = wn * wn
+    free = False
+    for _ in range(16):
+        if t_rem <= 1e-15:
+            break
+        acc = -2.0 * ze * wn * bd - w2 * (b - br)  # (5)
+        if not free and abs(bd) >= rate * (1.0 - 1e-12) and acc * bd > 0.0:
+            sg = 1.0 if bd > 0.0 else -1.0
+            t_exit = (-2.0 * ze * wn * rate - w2 * sg * (b - br)) / (w2 * rate)
+            dt = min(max(t_exit, 0.0), t_rem)
+            b += sg * rate * dt
+            bd = sg * rate
+            integ += rate * rate * dt
+            t_rem -= dt
+            free = True  # the saturation ends here: free motion next
+            continue
+        b1, bd1 = _pitch_free(b, bd, br, wn, ze, t_rem)
+        bm, bdm = _pitch_free(b, bd, br, wn, ze, 0.5 * t_rem)
+        if abs(bd1) <= rate and abs(bdm) <= rate:
+            integ += t_rem / 6.0 * (bd * bd + 4.0 * bdm * bdm + bd1 * bd1)
+            b = b1
+            bd = bd1
+            t_rem = 0.0
+            break
+        # first crossing: scan, then bisect
+        t_hi = t_rem
+        for j in range(1, 9):
+            tt = t_rem * j / 8.0
+            _, dd = _pitch_free(b, bd, br, wn, ze, tt)
+            if abs(dd) > rate:
+                t_hi = tt
+                break
+        t_lo = 0.0
+        for _ in range(50):
+            tm = 0.5 * (t_lo + t_hi)
+            _, dd = _pitch_free(b, bd, br, wn, ze, tm)
+            if abs(dd) > rate:
+                t_hi = tm
+            else:
+                t_lo = tm
+        tc = t_hi
+        bc, bdc = _pitch_free(b, bd, br, wn, ze, tc)
+        _, bdh = _pitch_free(b, bd, br, wn, ze, 0.5 * tc)
+        integ += tc / 6.0 * (bd * bd + 4.0 * bdh * bdh + rate * rate)
+        b = bc
+        bd = rate if bdc > 0.0 else -rate
+        t_rem -= tc
+        free = False
+    return b, bd, integ
+
+
+@nb.njit(cache=True)
 def _converter_step(tg, ref, tau, rate, h):
     """Exact step of T_g' = clip((ref - T_g)/tau, +-rate); returns (T_g(h), mean over h)."""
     e = ref - tg
@@ -260,6 +331,8 @@ def _converter_step(tg, ref, tau, rate, h):
     return tg_end, integral / h
 
 
+_SQ3 = math.sqrt(3.0)
+_G1 = 0.5 - 0.5 / math.sqrt(3.0)  # 2-point Gauss-Legendre node on [0, 1]
 N_FAC = 8192  # points of the cumulative blade-wind-factor table over one revolution
 
 
@@ -362,9 +435,9 @@ def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, phi_dt, gam_dt, gsl_d
                cum, p, surf, aer, fac, fac2, xq, mst):
     """One step of the mechanics over h: drive train (2)-(4), tower, azimuth, with T_a and F (1).
 
-    T_a and F are taken linear in time over the step (mean, slope), from two
-    evaluations at the quarter points, each with the blades' exact mean wind
-    factor over its half step; the linear parts are then stepped exactly for
+    T_a and F are taken linear in time over the step (mean, slope: their L2
+    projection), from two evaluations at the 2-point Gauss nodes, each with
+    the blades' exact mean wind factor over its half step; the linear parts are then stepped exactly for
     that input (first-order hold). x is updated in place (pitch set to b1).
     """
     psi0 = x[X_PSI]
@@ -383,27 +456,29 @@ def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, phi_dt, gam_dt, gsl_d
     vt_p = 0.0
     if tower_on:
         vt_p = phi_tw[lev, 1, 0] * x[X_XT] + phi_tw[lev, 1, 1] * x[X_VT] + gam_tw[lev, 1] * f_p
-    xq[X_WR] = 0.75 * x[X_WR] + 0.25 * wr_p
-    xq[X_VT] = 0.75 * x[X_VT] + 0.25 * vt_p
+    g1 = _G1
+    g2 = 1.0 - _G1
+    xq[X_WR] = g2 * x[X_WR] + g1 * wr_p
+    xq[X_VT] = g2 * x[X_VT] + g1 * vt_p
     for i in range(3):
         xq[X_B + i] = bq1[i]
-    st = _aero(xq, 0.75 * v_a + 0.25 * v_b, fac, p, surf, aer)
+    st = _aero(xq, g2 * v_a + g1 * v_b, fac, p, surf, aer)
     if st != 0:
         return st
     ta_a = aer[0]
     f_a = aer[1]
-    xq[X_WR] = 0.25 * x[X_WR] + 0.75 * wr_p
-    xq[X_VT] = 0.25 * x[X_VT] + 0.75 * vt_p
+    xq[X_WR] = g1 * x[X_WR] + g2 * wr_p
+    xq[X_VT] = g1 * x[X_VT] + g2 * vt_p
     for i in range(3):
         xq[X_B + i] = bq3[i]
-    st = _aero(xq, 0.25 * v_a + 0.75 * v_b, fac2, p, surf, aer)
+    st = _aero(xq, g1 * v_a + g2 * v_b, fac2, p, surf, aer)
     if st != 0:
         return st
     # corrector: exact step of the linear parts for the linear-in-time input
     ta_m = 0.5 * (ta_a + aer[0])
-    ta_s = (aer[0] - ta_a) / (0.5 * h)
+    ta_s = _SQ3 * (aer[0] - ta_a) / h  # L2 projection onto linear functions, 2-point Gauss
     f_m = 0.5 * (f_a + aer[1])
-    f_s = (aer[1] - f_a) / (0.5 * h)
+    f_s = _SQ3 * (aer[1] - f_a) / h
     mst[0] = ta_m
     mst[1] = ta_s
     mst[2] = f_m
@@ -565,22 +640,15 @@ def _run(
                 b0 = x[X_B + i]
                 bd0 = x[X_BD + i]
                 wn = wn_b[i]
-                acc = -2.0 * ze_b[i] * wn * bd0 - wn * wn * (b0 - br)  # (5)
-                if abs(bd0) >= rate * (1.0 - 1e-12) and acc * bd0 > 0.0:
-                    b1 = b0 + (rate if bd0 > 0.0 else -rate) * h
-                    bd1 = rate if bd0 > 0.0 else -rate
-                    bdm = bd1
+                e0 = b0 - br
+                b1 = br + pf[i, 0] * e0 + pf[i, 1] * bd0
+                bd1 = pf[i, 2] * e0 + pf[i, 3] * bd0
+                bdm = pfh[i, 0] * e0 + pfh[i, 1] * bd0
+                if abs(bd0) >= rate * (1.0 - 1e-12) or abs(bd1) > rate or abs(bdm) > rate:
+                    # the slew limit acts within this step: exact piecewise solution
+                    b1, bd1, ib = _pitch_limited(b0, bd0, br, wn, ze_b[i], rate, h)
                 else:
-                    e0 = b0 - br
-                    b1 = br + pf[i, 0] * e0 + pf[i, 1] * bd0
-                    bd1 = pf[i, 2] * e0 + pf[i, 3] * bd0
-                    bdm = min(max(pfh[i, 0] * e0 + pfh[i, 1] * bd0, -rate), rate)
-                    if bd1 > rate:
-                        bd1 = rate
-                        b1 = min(b1, b0 + rate * h)
-                    elif bd1 < -rate:
-                        bd1 = -rate
-                        b1 = max(b1, b0 - rate * h)
+                    ib = h / 6.0 * (bd0 * bd0 + 4.0 * bdm * bdm + bd1 * bd1)  # Simpson
                 if b1 <= p[P_BMIN]:  # range limit: the blade stops at the end stop
                     b1 = p[P_BMIN]
                     bd1 = 0.0
@@ -589,7 +657,7 @@ def _run(
                     bd1 = 0.0
                 xp[X_B + i] = b1
                 xp[X_BD + i] = bd1
-                bd2 += h / 6.0 * (bd0 * bd0 + 4.0 * bdm * bdm + bd1 * bd1) / 3.0  # Simpson
+                bd2 += ib / 3.0
             # ----- converter (7)
             tg1, tg_mean = _converter_step(x[X_TG], buf_t[(m - d_conv) % nb_c], p[P_TAU_G], p[P_TG_RATE], h)
             xp[X_TG] = tg1
@@ -613,8 +681,8 @@ def _run(
                 fb = (jm + 1.0) / nm
                 for i in range(3):  # pitch inside the step: cubic Hermite through both ends
                     bend[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fb)
-                    bq1[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + 0.25 * (fb - fa))
-                    bq3[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + 0.75 * (fb - fa))
+                    bq1[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + _G1 * (fb - fa))
+                    bq3[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + (1.0 - _G1) * (fb - fa))
                 status = _mech_step(
                     x, bend, bq1, bq3, tg_mean, v0 + fa * (v1 - v0), v0 + fb * (v1 - v0), h / nm, nm - 1,
                     phi_dt, gam_dt, gsl_dt, phi_dh, gam_dh, phi_tw, gam_tw, gsl_tw,
