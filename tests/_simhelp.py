@@ -1,0 +1,31 @@
+"""Shared helpers for the simulator tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wtftc.control.pi import reference_pi
+from wtftc.params import Measurement, Scenario, Tower, Turbine, Wind
+from wtftc.sim.interface import KIND_CONSTANT, ControllerSpec
+from wtftc.turbine.aero import load_surface
+from wtftc.turbine.operating_point import operating_point
+
+TURBINE = Turbine()
+SURF = load_surface(TURBINE.aerodynamics)
+QUIET = Turbine(measurement=Measurement(enabled=False), tower=Tower(enabled=False))
+CALM = Wind(turbulence_intensity=0.0, shear=False, tower_shadow=False)
+
+
+def pi_for(turbine: Turbine, v: float) -> ControllerSpec:
+    op = operating_point(v, turbine, SURF)
+    return reference_pi(generator_torque=turbine.generator.rated_torque, beta0_deg=float(np.degrees(op.beta)))
+
+
+def constant(beta: float | tuple[float, float, float], torque: float) -> ControllerSpec:
+    b = (beta, beta, beta) if np.isscalar(beta) else beta
+    return ControllerSpec("constant", KIND_CONSTANT, np.array([*b, torque], float), np.zeros(0))
+
+
+def calm(v: float, duration: float, **kw) -> Scenario:
+    wind = Wind(mean={"kind": "constant", "speed": v}, turbulence_intensity=0.0, shear=False, tower_shadow=False, **kw)
+    return Scenario(duration=duration, wind=wind)

@@ -1,0 +1,113 @@
+"""Simulation kernel: steady state, reference integration, convergence, seeds, divergence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _simhelp import SURF, TURBINE, calm, constant, pi_for
+
+from wtftc.params import AirContent, Measurement, Scenario, Turbine, Wind
+from wtftc.sim.kernel import X_B, X_TG, X_WG, X_WR, X_XT, prepare, simulate
+from wtftc.sim.reference import reference_simulate
+from wtftc.turbine.operating_point import operating_point
+
+
+@pytest.mark.parametrize("v", [18.0, 21.5, 25.0])
+def test_steady_state_at_rated_holds_speed_and_rated_power_without_turbulence(v):
+    # PI pitch, constant torque, noise on, mean wind only (no shear, shadow, turbulence)
+    r = simulate(TURBINE, calm(v, 120.0), pi_for(TURBINE, v), decimation=1)
+    assert r.status == "ok"
+    late = r.t > 60.0
+    p_rated = TURBINE.generator.rated_power
+    assert abs(r.P_g[late].mean() / p_rated - 1.0) < 0.005
+    assert abs(r.omega_g[late].mean() / TURBINE.generator.rated_speed - 1.0) < 1e-3
+    op = operating_point(v, TURBINE, SURF)
+    assert np.degrees(abs(r.beta[late].mean() - op.beta)) < 0.1
+    # the steady state is an equilibrium: open loop at the operating point nothing moves
+    q = Turbine(measurement=Measurement(enabled=False))
+    r0 = simulate(q, calm(v, 20.0), constant(op.beta, op.T_g))
+    assert np.abs(r0.omega_g - op.omega_g).max() < 1e-6
+    assert np.abs(r0.P_g / p_rated - 1.0).max() < 1e-8
+
+
+def _compare(turbine, scenario, ctrl, duration):
+    r = simulate(turbine, scenario, ctrl, duration=duration, decimation=1)
+    ref = reference_simulate(turbine, scenario, ctrl, duration=duration)
+    x = ref.x[:-1]
+    rel = {}
+    for name, a, b in [
+        ("omega_g", r.omega_g, x[:, X_WG]),
+        ("omega_r", r.omega_r, x[:, X_WR]),
+        ("beta", r.beta, x[:, X_B : X_B + 3]),
+        ("T_g", r.T_g, x[:, X_TG]),
+        ("tower_x", r.tower_x, x[:, X_XT]),
+    ]:
+        scale = max(np.ptp(b), 1e-3 * np.abs(b).max())  # relative to the signal's excursion
+        rel[name] = float(np.abs(a - b).max() / scale)
+    rel["ise_omega_g"] = abs(r.ise_omega_g / ref.ise_omega_g - 1.0)
+    rel["ise_beta_dot"] = abs(r.ise_beta_dot / ref.ise_beta_dot - 1.0)
+    return rel
+
+
+@pytest.mark.parametrize(
+    "duration", [pytest.param(10.0, id="10s"), pytest.param(60.0, id="60s", marks=pytest.mark.slow)]
+)
+def test_kernel_matches_solve_ivp_reference_in_turbulent_wind(duration):
+    # full plant: Kaimal turbulence, shear, tower shadow, tower, noise, PI control, 15 % air
+    sc = Scenario(duration=duration, seed=3, air_content=AirContent(value_pct=15.0))
+    ctrl = pi_for(TURBINE, float(prepare(TURBINE, sc, duration=1.0).wind.v_rotor[0]))
+    rel = _compare(TURBINE, sc, ctrl, duration)
+    assert max(rel.values()) < 1e-3, rel
+
+
+@pytest.mark.parametrize(
+    ("pct", "duration"),
+    [pytest.param(7.0, 300.0, id="7pct-300s"), pytest.param(15.0, 300.0, id="15pct-300s"),
+     pytest.param(7.0, 5000.0, id="7pct-5000s", marks=pytest.mark.slow)],
+)
+def test_halving_the_step_changes_table1_metrics_by_less_than_0_1_percent(pct, duration):
+    sc = Scenario(duration=duration, seed=11, air_content=AirContent(value_pct=pct))
+    ctrl = pi_for(TURBINE, 21.5)
+    a = simulate(TURBINE, sc, ctrl, n_sub=1)
+    b = simulate(TURBINE, sc, ctrl, n_sub=2)
+    assert a.ok and b.ok
+    assert abs(a.ise_omega_g / b.ise_omega_g - 1.0) < 1e-3
+    assert abs(a.ise_beta_dot / b.ise_beta_dot - 1.0) < 1e-3
+
+
+def test_same_seed_is_bit_identical_and_different_seeds_give_different_wind():
+    sc = Scenario(duration=30.0)
+    ctrl = pi_for(TURBINE, 21.5)
+    a = simulate(TURBINE, sc, ctrl, seed=5)
+    b = simulate(TURBINE, sc, ctrl, seed=5)
+    c = simulate(TURBINE, sc, ctrl, seed=6)
+    for f in ("omega_g", "beta", "beta_meas", "v_eff", "tower_x", "P_g"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    assert a.ise_omega_g == b.ise_omega_g and a.ise_beta_dot == b.ise_beta_dot
+    assert np.abs(a.v_eff - c.v_eff).max() > 0.1
+    # the scenario's own seed is the default
+    d = simulate(TURBINE, Scenario(duration=30.0, seed=5), ctrl)
+    assert np.array_equal(a.omega_g, d.omega_g)
+
+
+def test_divergence_is_a_result_with_time_and_reason():
+    # no generator torque and the blades held at fine pitch: the rotor runs away
+    r = simulate(TURBINE, Scenario(duration=200.0), constant(0.0, 0.0))
+    assert r.status == "diverged"
+    assert "overspeed" in r.reason
+    assert 0.0 < r.t_end < 200.0
+    assert r.t[-1] <= r.t_end + 1e-9
+    assert np.all(r.omega_g <= 1.5 * TURBINE.generator.rated_speed)
+    # leaving the Cp surface: wind so strong that lambda drops below the table
+    r2 = simulate(TURBINE, calm(21.5, 30.0).model_copy(update={"wind": Wind(mean={"kind": "piecewise_linear", "times": [0.0, 5.0], "speeds": [21.5, 59.0]}, turbulence_intensity=0.0)}), constant(0.3, 0.0))
+    assert r2.status == "diverged" and r2.t_end < 30.0
+
+
+def test_result_shapes_and_decimation():
+    r = simulate(TURBINE, Scenario(duration=10.0), pi_for(TURBINE, 21.5), decimation=10)
+    assert r.t.shape == (100,) and r.beta.shape == (100, 3) and r.beta_ref.shape == (100, 3)
+    assert r.t[1] - r.t[0] == pytest.approx(0.1)
+    assert r.kernel_time > 0 and r.wall_time >= r.kernel_time
+    assert r.theta_f_true[0] == pytest.approx(TURBINE.pitch.natural_frequency_fault_free**2)
+    with pytest.raises(ValueError, match="decimation"):
+        simulate(TURBINE, Scenario(duration=1.0), pi_for(TURBINE, 21.5), decimation=0)
