@@ -421,7 +421,14 @@ def plot(
     if what not in PLOT_KINDS:
         raise ConfigError([f"plot: WHAT: unknown plot '{what}' (expected one of {', '.join(PLOT_KINDS)})"])
     if what == "cp":
-        raise NotYetImplemented("wtftc plot cp", 3)
+        from wtftc.config import load_study
+        from wtftc.plots import plot_cp_surface
+        from wtftc.turbine.aero import load_surface
+
+        turbine = load_study(study).turbine
+        path = out if out is not None and out.suffix else (out or Path("results")) / "cp_surface.png"
+        typer.echo(f"wrote {plot_cp_surface(load_surface(turbine.aerodynamics), turbine, path)}")
+        return
     from wtftc.report import plot_study
 
     for path in plot_study(what, study, out=out):
