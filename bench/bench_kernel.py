@@ -1,0 +1,83 @@
+"""Kernel speed (issue 3): one 5000 s PI run, the solve_ivp reference, cold start.
+
+    python -m bench.bench_kernel          (or via ``make bench``)
+
+- ``kernel 5000 s PI``: kernel time of one 5000 s run with the reference PI
+  (full plant: turbulence, shear, shadow, tower, noise), after a warm-up run;
+  median of N; ratio = real-time factor (simulated s per kernel s).
+- ``solve_ivp reference``: the same model and inputs integrated by
+  :func:`wtftc.sim.reference.reference_simulate`, timed on a shorter span and
+  scaled to 5000 s (its cost is linear in the span: one restart per sample);
+  ratio = reference time / kernel time, both measured in this run.
+- ``cold start``: a fresh Python process that imports the kernel and runs a
+  1 s simulation, with the numba cache already warm (median of N processes,
+  after one warming process); ratio = none.
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import time
+
+N_KERNEL = 3
+REF_SPAN = 20.0
+N_COLD = 3
+
+
+def _setup():
+    import numpy as np
+
+    from wtftc.control.pi import reference_pi
+    from wtftc.params import Scenario, Turbine
+    from wtftc.turbine.aero import load_surface
+    from wtftc.turbine.operating_point import operating_point
+
+    t = Turbine()
+    op = operating_point(21.5, t, load_surface(t.aerodynamics))
+    pi = reference_pi(generator_torque=t.generator.rated_torque, beta0_deg=float(np.degrees(op.beta)))
+    return t, Scenario(duration=5000.0, seed=1), pi
+
+
+def run() -> list[dict]:
+    from wtftc.sim.kernel import simulate
+    from wtftc.sim.reference import reference_simulate
+
+    t, sc, pi = _setup()
+    simulate(t, sc, pi, duration=10.0)  # warm-up (JIT cache load)
+    runs = [simulate(t, sc, pi) for _ in range(N_KERNEL)]
+    k = statistics.median(r.kernel_time for r in runs)
+    w = statistics.median(r.wall_time for r in runs)
+    reference_simulate(t, sc, pi, duration=0.5)  # compile its right-hand side
+    ref = reference_simulate(t, sc, pi, duration=REF_SPAN)
+    ref_5000 = ref.wall_time * sc.duration / REF_SPAN
+    k_span = simulate(t, sc, pi, duration=REF_SPAN).kernel_time
+
+    code = (
+        "import time; t0 = time.perf_counter()\n"
+        "from bench.bench_kernel import _setup\n"
+        "from wtftc.sim.kernel import simulate\n"
+        "t, sc, pi = _setup(); simulate(t, sc, pi, duration=1.0)\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)  # make sure the cache is warm
+    cold = []
+    for _ in range(N_COLD):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True)
+        cold.append(time.perf_counter() - t0)
+    return [
+        {"what": "kernel 5000 s PI (kernel time)", "n": N_KERNEL, "median_s": k, "ratio": sc.duration / k,
+         "note": f"real-time factor; wall incl. wind/noise setup {w:.3f} s; target <= 0.5 s"},
+        {"what": f"solve_ivp reference (timed {REF_SPAN:g} s, scaled to 5000 s)", "n": 1, "median_s": ref_5000,
+         "ratio": ref_5000 / k,
+         "note": f"ratio = reference/kernel; same {REF_SPAN:g} s span: {ref.wall_time / k_span:.0f}x; target >= 200x"},
+        {"what": "cold process start + 1 s run, warm JIT cache", "n": N_COLD, "median_s": statistics.median(cold),
+         "ratio": "", "note": "target < 2 s"},
+    ]
+
+
+if __name__ == "__main__":
+    from bench.run import main
+
+    raise SystemExit(main(["kernel"]))
