@@ -48,6 +48,7 @@ def run() -> list[dict]:
     simulate(t, sc, pi, duration=10.0)  # warm-up (JIT cache load)
     runs = [simulate(t, sc, pi) for _ in range(N_KERNEL)]
     k = statistics.median(r.kernel_time for r in runs)
+    k_cpu = statistics.median(r.info["kernel_cpu_time"] for r in runs)
     w = statistics.median(r.wall_time for r in runs)
     reference_simulate(t, sc, pi, duration=0.5)  # compile its right-hand side
     ref = reference_simulate(t, sc, pi, duration=REF_SPAN)
@@ -68,7 +69,7 @@ def run() -> list[dict]:
         cold.append(time.perf_counter() - t0)
     return [
         {"what": "kernel 5000 s PI (kernel time)", "n": N_KERNEL, "median_s": k, "ratio": sc.duration / k,
-         "note": f"real-time factor; wall incl. wind/noise setup {w:.3f} s; target <= 0.5 s"},
+         "note": f"real-time factor; CPU time {k_cpu:.3f} s; whole call {w:.3f} s; target <= 0.5 s"},
         {"what": f"solve_ivp reference (timed {REF_SPAN:g} s, scaled to 5000 s)", "n": 1, "median_s": ref_5000,
          "ratio": ref_5000 / k,
          "note": f"ratio = reference/kernel; same {REF_SPAN:g} s span: {ref.wall_time / k_span:.0f}x; target >= 200x"},

@@ -347,12 +347,17 @@ def factor_table(turbine: Turbine, scenario: Scenario) -> np.ndarray:
     a, tw, w = turbine.aerodynamics, turbine.tower, scenario.wind
     sub = 16
     psi = np.linspace(0.0, 2.0 * math.pi, N_FAC * sub + 1)
-    f = np.array(
-        [blade_wind_factor(q, a.radius, tw.hub_height, w.shear_exponent, tw.radius, tw.blade_distance, w.shear, w.tower_shadow) for q in psi]
-    )
+    f = np.empty_like(psi)
+    _factors_at(psi, a.radius, tw.hub_height, w.shear_exponent, tw.radius, tw.blade_distance, w.shear, w.tower_shadow, f)
     seg = 0.5 * (f[1:] + f[:-1]) * np.diff(psi)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
     return np.ascontiguousarray(cum[::sub])
+
+
+@nb.njit(cache=True)
+def _factors_at(psi, radius, hub, m, a_t, k_t, shear_on, shadow_on, out):
+    for j in range(psi.shape[0]):
+        out[j] = blade_wind_factor(psi[j], radius, hub, m, a_t, k_t, shear_on, shadow_on)
 
 
 @nb.njit(cache=True)
@@ -865,12 +870,14 @@ def simulate(
     cstate = np.array(controller.state0, dtype=np.float64, copy=True)
     cparams = np.ascontiguousarray(controller.params, dtype=np.float64)
     t_k = time.perf_counter()
+    c_k = time.thread_time()
     status, k_end, ise_w, ise_b = _run(
         x, pin.plant, pin.surface.packed, n, n_sub, pin.wind.v_rotor, pin.alpha, pin.noise,
         pin.phi_dt, pin.gam_dt, pin.phi_tw, pin.gam_tw, pin.phi_dh, pin.gam_dh, pin.gsl_dt, pin.gsl_tw, pin.fac_cum, pin.d_pitch, pin.d_conv,
         int(controller.kind), cparams, cstate, u0, decimation, out_f, out_b,
     )
     kernel_time = time.perf_counter() - t_k
+    kernel_cpu = time.thread_time() - c_k
     ts = pin.plant[P_TS]
     n_keep = n_out if status == 0 else min(n_out, k_end // decimation + 1)
     f = out_f[:n_keep]
@@ -886,5 +893,5 @@ def simulate(
         reason=STATUS_REASONS.get(int(status), f"status {status}"),
         wall_time=time.perf_counter() - t_wall,
         kernel_time=kernel_time,
-        info={"controller": controller.name, "n_sub": n_sub, "seed": scenario.seed if seed is None else int(seed)},
+        info={"controller": controller.name, "n_sub": n_sub, "kernel_cpu_time": kernel_cpu, "seed": scenario.seed if seed is None else int(seed)},
     )
