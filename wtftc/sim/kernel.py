@@ -188,7 +188,7 @@ def plant_params(turbine: Turbine, scenario: Scenario, surface: CpSurface) -> np
     v[P_LAM_LO], v[P_LAM_HI] = surface.lambda_range
     v[P_B_LO], v[P_B_HI] = surface.beta_range
     v[P_OVERSPEED] = 1.5 * g.rated_speed
-    v[P_ZONE] = min(math.pi / 2, 4.0 * tw.blade_distance / a.radius) if w.tower_shadow else -1.0
+    v[P_ZONE] = min(math.pi / 2, 2.5 * tw.blade_distance / a.radius) if w.tower_shadow else -1.0
     return v
 
 
