@@ -240,7 +240,11 @@ def synthesize(
     force: Annotated[bool, typer.Option(help="Re-solve even if a cached controller matches.")] = False,
 ) -> None:
     """Synthesise the LPV controllers (LMIs) into results/controllers/."""
-    raise NotYetImplemented("wtftc synthesize", 5)
+    from wtftc.lpv.cli_support import synthesize_targets
+
+    names = ["aftc", "pftc"] if controller == SynthTarget.all else [controller.value]
+    for line in synthesize_targets(names, force=force):
+        typer.echo(line)
 
 
 @app.command()
@@ -249,7 +253,15 @@ def verify(
     file: Annotated[Path, typer.Argument(help="A synthesised controller, results/controllers/NAME.h5.")],
 ) -> None:
     """Independently check a synthesised controller's certificate on a dense grid."""
-    raise NotYetImplemented("wtftc verify", 5)
+    from wtftc.lpv.cli_support import verify_lines
+
+    if not file.exists():
+        raise FileNotFoundError(2, "No such file", str(file))
+    passed, lines = verify_lines(file)
+    for line in lines:
+        typer.echo(line)
+    if not passed:
+        raise typer.Exit(1)
 
 
 # --------------------------------------------------------------------------- simulation (issues 4, 8)

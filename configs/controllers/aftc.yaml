@@ -3,12 +3,12 @@ name: aftc
 type: lpv
 fault_tolerance: active
 weights:                           # paper Fig. 4, (25)-(27); values: design NOTES 3-4
-  k_S: 0.1                         # W_S = k_S/(s + eps_S) [-]
+  k_S: 1.0                         # W_S = k_S/(s + eps_S) [-]; LPV engineer: crossover ~2.5 rad/s, PM 56 deg, GM 12 dB (docs/lpv.md)
   eps_S: 0.01                      # [rad/s]
-  k_M: 0.5                         # W_M gain [-]
+  k_M: 0.2                         # W_M gain [1/deg] on beta_ref; LPV engineer (docs/lpv.md)
   omega_3p: null                   # [rad/s]; null = 3 * omega_r,nom
   disturbance_gain_m_s: 1.0        # W_D gain [m/s]
-  noise_omega_g: 0.5               # [rad/s]
+  noise_omega_g: 0.016             # [rad/s]; the sensor std (paper II-E), NOTES 3
   noise_omega_r: 0.025             # [rad/s]
   noise_beta_deg: 0.2              # [deg]
   noise_T_g: 90.0                  # [N m]
@@ -21,7 +21,7 @@ lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works 
 solver:
   name: clarabel
   options: {}
-  norm_bound: 1.0e6
+  norm_bound: 1.0e4
   conditioning_resolve: true
 scaling:                           # per-unit state scaling, design NOTES 4
   omega_r: 0.01                    # [rad/s]

@@ -245,7 +245,7 @@ class SynthesisSettings:
     multiconvexity: str = "relaxed"
     conditioning_resolve: bool = True
     conditioning_slack: float = 0.02
-    conditioning_alpha: float = 1.2
+    conditioning_alpha: float = 1.0
 
     def __post_init__(self) -> None:
         if self.solver not in ("clarabel", "cvxopt"):

@@ -1,0 +1,68 @@
+"""Library side of ``wtftc synthesize`` and ``wtftc verify``: returns lines, never prints."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
+from tabulate import tabulate
+
+__all__ = ["synthesize_targets", "verify_lines", "default_turbine"]
+
+
+def default_turbine():
+    """The turbine of the default study (table1), else the sloth2010 preset."""
+    from wtftc.config import load_study, load_turbine
+
+    try:
+        return load_study("table1").turbine
+    except Exception:  # noqa: BLE001 - fall back to the preset
+        return load_turbine("sloth2010")
+
+
+def _report_lines(report: dict) -> list[str]:
+    from wtftc.lpv.verify import format_report
+
+    head = (f"verify {report['name']}: gamma = {report['gamma']:.4f} (gamma_opt {report['gamma_opt']:.4f}, "
+            f"solver status {report['status']}), grid {' x '.join(map(str, report['grid']))}, "
+            f"{report['time_s']:.1f} s")
+    table = tabulate(format_report(report), headers=["check", "result", "value", "limit", "what"], tablefmt="simple")
+    tail = "verify: PASSED" if report["passed"] else "verify: FAILED"
+    return [head, table, tail]
+
+
+def verify_lines(path: Path, n_grid: int = 15) -> tuple[bool, list[str]]:
+    """Verify a file; (passed, lines to print)."""
+    from wtftc.lpv.verify import verify_file
+
+    report = verify_file(path, n_grid=n_grid)
+    return report["passed"], _report_lines(report)
+
+
+def synthesize_targets(names: list[str], *, force: bool = False, root: Path | None = None) -> Iterator[str]:
+    """Synthesise (or reuse) each named controller; yields progress lines."""
+    from wtftc.cache import ensure_controller
+    from wtftc.config import load_controller
+    from wtftc.errors import NotYetImplemented
+    from wtftc.lpv.verify import verify_file
+
+    turbine = default_turbine()
+    for name in names:
+        cfg = load_controller(name)
+        if getattr(cfg, "type", None) != "lpv":
+            yield f"{name}: not an LPV controller (type {cfg.type}); skipped"
+            continue
+        if cfg.fault_tolerance == "passive":
+            raise NotYetImplemented(f"wtftc synthesize --controller {name} (PFTC)", 6)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res = ensure_controller(cfg, turbine, root=root, force=force,
+                                    verify_fn=lambda p: verify_file(p))
+        for w in caught:
+            yield f"{name}: warning: {w.message}"
+        if res.built:
+            yield f"{name}: synthesised and verified -> {res.path} (entry {res.entry.name})"
+            yield from _report_lines(res.verification)
+        else:
+            yield f"{name}: up to date -> {res.path} (entry {res.entry.name})"

@@ -1,0 +1,98 @@
+"""From an LPV controller config to a synthesised controller (model + Theorem 2).
+
+This wires :mod:`wtftc.lpv.model` and :mod:`wtftc.lpv.synthesis` together for
+the AFTC (both parameters measured). It returns plain data that
+:mod:`wtftc.cache` writes; it never prints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from wtftc.errors import WtftcError
+from wtftc.lpv.model import LPVModel, ModelScaling, Weights, build_lpv_model
+from wtftc.lpv.synthesis import LyapunovStructure, SynthesisResult, SynthesisSettings, synthesize
+
+__all__ = ["Design", "SynthesisFailed", "model_from_config", "settings_from_config", "design_controller"]
+
+
+class SynthesisFailed(WtftcError):
+    """The SDP did not give a usable controller; nothing is cached."""
+
+
+@dataclass
+class Design:
+    """A model and its synthesis result."""
+
+    name: str
+    fault_tolerance: str
+    model: LPVModel
+    result: SynthesisResult
+
+
+def model_from_config(cfg, turbine, surface) -> LPVModel:
+    """The LPV model for an :class:`wtftc.config.LPVControllerConfig`."""
+    w = cfg.weights
+    sc = cfg.scaling
+    sch = cfg.scheduling
+    weights = Weights(
+        k_S=w.k_S, eps_S=w.eps_S, k_M=w.k_M, omega_3p=w.omega_3p,
+        disturbance_gain_m_s=w.disturbance_gain_m_s, noise_omega_g=w.noise_omega_g,
+        noise_omega_r=w.noise_omega_r, noise_beta_deg=w.noise_beta_deg,
+    )
+    scaling = ModelScaling(
+        omega_r=sc.omega_r, omega_g=sc.omega_g, theta_delta=sc.theta_delta, beta_deg=sc.beta_deg,
+        beta_dot_deg_s=sc.beta_dot_deg_s, weight_states=sc.weight_states,
+    )
+    return build_lpv_model(
+        turbine, surface, weights, scaling,
+        wind_range=tuple(sch.wind_range_m_s), wind_rate=tuple(sch.wind_rate_m_s2),
+        fault_range=tuple(sch.fault_range), fault_rate=tuple(sch.fault_rate),
+    )
+
+
+def settings_from_config(cfg) -> SynthesisSettings:
+    """Solver settings from the config's ``solver`` block."""
+    s = cfg.solver
+    extra = {}
+    for key in ("margin", "multiconvexity", "conditioning_slack", "conditioning_alpha"):
+        if hasattr(s, key):
+            extra[key] = getattr(s, key)
+    return SynthesisSettings(
+        solver=s.name, solver_options=dict(s.options), norm_bound=s.norm_bound,
+        conditioning_resolve=s.conditioning_resolve, **extra,
+    )
+
+
+def design_controller(cfg, turbine, surface) -> Design:
+    """Build the model and solve Theorem 2 for an active (AFTC) config.
+
+    Raises
+    ------
+    SynthesisFailed
+        When the solver reports anything but optimal / optimal_inaccurate, with
+        the controller name, the status and the likely cause.
+    """
+    if cfg.fault_tolerance != "active":
+        raise SynthesisFailed(
+            f"controller '{cfg.name}': fault_tolerance '{cfg.fault_tolerance}' is the PFTC (issue 6), "
+            "not available yet; only 'active' can be synthesised"
+        )
+    model = model_from_config(cfg, turbine, surface)
+    structure = LyapunovStructure(cfg.lyapunov.X, cfg.lyapunov.Y)
+    result = synthesize(model.plant, structure, settings_from_config(cfg))
+    if not result.has_solution:
+        s = result.solves[0]
+        cause = {
+            "infeasible": "the weights ask for more than any controller can give over the whole "
+            "parameter box (try a smaller k_S or k_M, a larger eps_S, or a smaller range)",
+            "infeasible_inaccurate": "probably infeasible; numerically hard (check the scaling block)",
+            "solver_error": "numerical trouble in the solver (try solver.name: cvxopt, a smaller "
+            "solver.norm_bound, or the scaling block)",
+            "unbounded": "the problem is unbounded (a bug: gamma is bounded below by 0)",
+        }.get(result.status, "see the solver message")
+        raise SynthesisFailed(
+            f"controller '{cfg.name}': synthesis failed with solver status '{result.status}' "
+            f"({s.solver}); likely cause: {cause}. Nothing was cached."
+        )
+    return Design(cfg.name, cfg.fault_tolerance, model, result)
