@@ -448,10 +448,20 @@ def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, phi_dt, gam_dt, gsl_d
     psi0 = x[X_PSI]
     psi1 = psi0 + h * x[X_WR]
     psim = 0.5 * (psi0 + psi1)
-    for i in range(3):
-        off = i * (2.0 * math.pi / 3.0)
-        fac[i] = _mean_factor(cum, psi0 + off, psim + off)
-        fac2[i] = _mean_factor(cum, psim + off, psi1 + off)
+    dpsi = 0.5 * (psi1 - psi0)
+    if dpsi > 1e-9:
+        for i in range(3):
+            off = i * (2.0 * math.pi / 3.0)
+            c0 = _cum_factor(cum, psi0 + off)
+            cm = _cum_factor(cum, psim + off)
+            c1 = _cum_factor(cum, psi1 + off)
+            fac[i] = (cm - c0) / dpsi
+            fac2[i] = (c1 - cm) / dpsi
+    else:
+        for i in range(3):
+            off = i * (2.0 * math.pi / 3.0)
+            fac[i] = _mean_factor(cum, psi0 + off, psim + off)
+            fac2[i] = fac[i]
     tower_on = p[P_TOWER_ON] > 0.5
     # predictor: end state with the extrapolated torque and thrust of the last step
     ta_p = mst[0] + mst[1] * h

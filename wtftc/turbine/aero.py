@@ -26,6 +26,8 @@ Packed layout (float64)::
     [.. : ..+n_ty]               knots in beta [rad]
     [.. : ..+m]                  Cp coefficients, m = (n_tx-4)*(n_ty-4), lambda-major
     [.. : ..+m]                  Ct coefficients
+    [.. : ..+6*(n_tx-4)]         reciprocal knot differences per lambda span (see _recips)
+    [.. : ..+6*(n_ty-4)]         the same per beta span
 
 References
 ----------
@@ -69,6 +71,16 @@ __all__ = [
 _HEAD = 8
 
 
+def _recips(t: np.ndarray) -> np.ndarray:
+    """Per span i (row i, spans 3..n-1 used): the six reciprocal knot differences of the cubic basis."""
+    n = t.size - 4
+    r = np.zeros((n, 6))
+    for i in range(3, n):
+        d = (t[i + 1] - t[i], t[i + 1] - t[i - 1], t[i + 2] - t[i], t[i + 1] - t[i - 2], t[i + 2] - t[i - 1], t[i + 3] - t[i])
+        r[i] = [1.0 / x for x in d]
+    return r.ravel()
+
+
 class SurfaceError(ValueError):
     """A Cp surface could not be loaded (bad file, unknown name)."""
 
@@ -107,7 +119,7 @@ class CpSurface:
         head = np.array(
             [1.0, tx.size, ty.size, lambda_range[0], lambda_range[1], beta_range[0], beta_range[1], 0.0]
         )
-        packed = np.concatenate([head, tx, ty, c_cp, c_ct]).astype(np.float64)
+        packed = np.concatenate([head, tx, ty, c_cp, c_ct, _recips(tx), _recips(ty)]).astype(np.float64)
         packed.setflags(write=False)
         return cls(
             packed=packed,
@@ -188,6 +200,34 @@ def _basis3(t, i, x):
 
 
 @nb.njit(cache=True)
+def _basis3r(t, i, x, rec, o):
+    """As :func:`_basis3`, with the reciprocal knot differences of span i at rec[o + 6 i]."""
+    q = o + 6 * i
+    dl1 = x - t[i]
+    dl2 = x - t[i - 1]
+    dl3 = x - t[i - 2]
+    dr1 = t[i + 1] - x
+    dr2 = t[i + 2] - x
+    dr3 = t[i + 3] - x
+    a0 = dr1 * rec[q]
+    a1 = dl1 * rec[q]
+    tmp = a0 * rec[q + 1]
+    b0 = dr1 * tmp
+    sv = dl2 * tmp
+    tmp = a1 * rec[q + 2]
+    b1 = sv + dr2 * tmp
+    b2 = dl1 * tmp
+    u0 = b0 * rec[q + 3]
+    u1 = b1 * rec[q + 4]
+    u2 = b2 * rec[q + 5]
+    c0 = dr1 * u0
+    c1 = dl3 * u0 + dr2 * u1
+    c2 = dl2 * u1 + dr3 * u2
+    c3 = dl1 * u2
+    return (c0, c1, c2, c3), (-3.0 * u0, 3.0 * (u0 - u1), 3.0 * (u1 - u2), 3.0 * u2)
+
+
+@nb.njit(cache=True)
 def cp_ct_eval(lam, beta, surf):
     """Evaluate a packed surface.
 
@@ -219,8 +259,10 @@ def cp_ct_eval(lam, beta, surf):
     ty = surf[o_ty:o_c]
     ix = _span(tx, mx, lam)
     iy = _span(ty, my, beta)
-    bx, dbx = _basis3(tx, ix, lam)
-    by, dby = _basis3(ty, iy, beta)
+    o_rx = o_t + mx * my
+    o_ry = o_rx + 6 * mx
+    bx, dbx = _basis3r(tx, ix, lam, surf, o_rx)
+    by, dby = _basis3r(ty, iy, beta, surf, o_ry)
     v = 0.0
     vx = 0.0
     vy = 0.0
