@@ -111,3 +111,21 @@ def test_result_shapes_and_decimation():
     assert r.theta_f_true[0] == pytest.approx(TURBINE.pitch.natural_frequency_fault_free**2)
     with pytest.raises(ValueError, match="decimation"):
         simulate(TURBINE, Scenario(duration=1.0), pi_for(TURBINE, 21.5), decimation=0)
+
+
+def test_matrix_exponential_matches_scipy():
+    import scipy.linalg
+
+    from wtftc.sim.kernel import _expm, _foh, drive_train_matrices, tower_matrices
+
+    for a, b in (drive_train_matrices(TURBINE), tower_matrices(TURBINE)):
+        for h in (0.01, 0.005):
+            n, m = b.shape
+            big = np.zeros((n + 2 * m, n + 2 * m))
+            big[:n, :n] = a * h
+            big[:n, n : n + m] = b * h
+            big[n : n + m, n + m :] = np.eye(m) * h
+            ref = scipy.linalg.expm(big)
+            np.testing.assert_allclose(_expm(big), ref, rtol=1e-12, atol=1e-15 * np.abs(ref).max())
+            phi, gam, _ = _foh(a, b, h)
+            np.testing.assert_allclose(phi, scipy.linalg.expm(a * h), rtol=1e-12, atol=1e-14)

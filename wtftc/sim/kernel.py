@@ -40,7 +40,6 @@ import time
 
 import numba as nb
 import numpy as np
-import scipy.linalg
 
 from wtftc import _jit  # noqa: F401
 from wtftc.control.lpv_runtime import lpv_step
@@ -130,6 +129,25 @@ def drive_train_matrices(turbine: Turbine) -> tuple[np.ndarray, np.ndarray]:
     return a, bm
 
 
+def _expm(m: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a Taylor series (small dense matrices).
+
+    Used instead of scipy.linalg.expm to keep scipy out of the kernel's import
+    (a faster CLI start); ``tests/test_kernel.py`` checks it against scipy.
+    """
+    nrm = float(np.abs(m).sum(axis=0).max())
+    sq = max(0, int(math.ceil(math.log2(nrm))) + 4) if nrm > 0 else 0
+    a = m / 2.0**sq
+    e = np.eye(m.shape[0])
+    term = np.eye(m.shape[0])
+    for k in range(1, 30):
+        term = term @ a / k
+        e = e + term
+    for _ in range(sq):
+        e = e @ e
+    return e
+
+
 def _zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact discretisation for an input held over the step: (Phi, Gamma)."""
     phi, gam, _ = _foh(a, b, h)
@@ -146,7 +164,7 @@ def _foh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray
     big[:n, :n] = a * h
     big[:n, n : n + m] = b * h
     big[n : n + m, n + m :] = np.eye(m) * h
-    e = scipy.linalg.expm(big)
+    e = _expm(big)
     phi = e[:n, :n]
     gam = e[:n, n : n + m]
     g_tau = e[:n, n + m :]  # integral of e^{A(h-tau)} B tau dtau

@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from wtftc.params import Turbine
 from wtftc.turbine.aero import CpSurface, cp_ct_grad
@@ -93,7 +92,26 @@ def _pitch_on_high_branch(lam: float, cp_req: float, surface: CpSurface, v: floa
     def f(b: float) -> float:
         return float(cp_ct_grad(lam, b, surface)[0]) - cp_req
 
-    return brentq(f, grid[j - 1], grid[j], xtol=1e-13, rtol=1e-14)
+    # Cp falls with beta on this bracket: safeguarded Newton (bisection fallback)
+    lo, hi = float(grid[j - 1]), float(grid[j])
+    b = 0.5 * (lo + hi)
+    for _ in range(100):
+        c, _, c_b, _ = (float(x) for x in cp_ct_grad(lam, b, surface))
+        r = c - cp_req
+        if r > 0:
+            lo = b
+        else:
+            hi = b
+        nb = b - r / c_b if c_b < 0 else 0.5 * (lo + hi)
+        if not lo < nb < hi:
+            nb = 0.5 * (lo + hi)
+        if abs(nb - b) < 1e-15 or hi - lo < 1e-15:
+            b = nb
+            break
+        b = nb
+    if abs(f(b)) > 1e-12:
+        raise ValueError(f"operating point at v = {v:.3g} m/s did not converge")
+    return b
 
 
 def operating_point(v: float, turbine: Turbine, surface: CpSurface) -> OperatingPoint:
