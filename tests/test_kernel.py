@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from _simhelp import SURF, TURBINE, calm, constant, pi_for
 
+from wtftc.control.pi import reference_pi
 from wtftc.params import AirContent, Measurement, Scenario, Turbine, Wind
 from wtftc.sim.kernel import X_B, X_TG, X_WG, X_WR, X_XT, prepare, simulate
 from wtftc.sim.reference import reference_simulate
@@ -63,11 +64,21 @@ def test_kernel_matches_solve_ivp_reference_in_turbulent_wind(duration):
 @pytest.mark.parametrize(
     ("pct", "duration"),
     [pytest.param(7.0, 300.0, id="7pct-300s"), pytest.param(15.0, 300.0, id="15pct-300s"),
-     pytest.param(7.0, 5000.0, id="7pct-5000s", marks=pytest.mark.slow)],
+     pytest.param(7.0, 5000.0, id="7pct-5000s", marks=pytest.mark.slow),
+     pytest.param(15.0, 5000.0, id="15pct-5000s", marks=pytest.mark.slow)],
 )
 def test_halving_the_step_changes_table1_metrics_by_less_than_0_1_percent(pct, duration):
+    # At 15 % air the benchmark PI (K_p = 4, K_i = 1) is past its stability limit on this
+    # plant: a rate-saturated limit cycle whose metrics are chaotic (over 5000 s, any change,
+    # even of the step, moves them by tens of %). That is the loop, not the integrator, so at
+    # 15 % the check uses a detuned PI (K_p = 2, K_i = 0.5) that is stable there.
     sc = Scenario(duration=duration, seed=11, air_content=AirContent(value_pct=pct))
-    ctrl = pi_for(TURBINE, 21.5)
+    if pct == 7.0:
+        ctrl = pi_for(TURBINE, 21.5)
+    else:
+        op = operating_point(21.5, TURBINE, SURF)
+        ctrl = reference_pi(kp=2.0, ki=0.5, generator_torque=TURBINE.generator.rated_torque,
+                            beta0_deg=float(np.degrees(op.beta)))
     a = simulate(TURBINE, sc, ctrl, n_sub=1)
     b = simulate(TURBINE, sc, ctrl, n_sub=2)
     assert a.ok and b.ok
