@@ -183,6 +183,8 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
             a["lmi_sizes"] = json.dumps(res.lmi_sizes)
             a["solves"] = json.dumps([s.__dict__ for s in res.solves], default=str)
             a["verification"] = json.dumps(verification or {}, default=str)
+            for k, v in getattr(design, "attrs", {}).items():  # PFTC: gamma_f, delta_nominal, delta_fault, pftc
+                a[k] = v
             g = f.create_group("parameters")
             names = list(PARAM_NAMES[: plant.n_theta + plant.n_delta])
             g.attrs["names"] = json.dumps(names)
@@ -236,6 +238,7 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
             m.attrs["fit"] = json.dumps(model.fit)
             m.attrs["weights"] = json.dumps(model.weights.__dict__)
             f.attrs["content_sha256"] = _digest(f)
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -248,6 +251,7 @@ def _atomic_copy(src: Path, dst: Path) -> None:
     os.close(fd)
     try:
         Path(tmp).write_bytes(Path(src).read_bytes())
+        os.chmod(tmp, 0o644)
         os.replace(tmp, dst)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -345,9 +349,20 @@ class LoadedController:
         return float(self.attrs["gamma"])
 
     def gamma_at(self, p: dict) -> float:
-        """Guaranteed bound at ``p``: constant for the AFTC."""
+        """Guaranteed bound at ``p``: constant for the AFTC; gamma(Delta) for the PFTC.
+
+        PFTC: affine in the unmeasured omega_n^2 between gamma_n (attr ``gamma``) at
+        ``delta_nominal`` and ``gamma_f`` at ``delta_fault`` (see ``docs/pftc.md``).
+        """
         self._split(p)
-        return self.gamma
+        if "gamma_f" not in self.attrs:
+            return self.gamma
+        from wtftc.lpv.pftc import ReliableGamma
+
+        (name,) = [q.name for q in self.parameters if not q.measured]
+        rg = ReliableGamma(float(self.attrs["delta_nominal"]), float(self.attrs["delta_fault"]), self.gamma,
+                           float(self.attrs["gamma_f"]))
+        return float(rg.gamma_at(float(p[name])))
 
     def _split(self, p: dict) -> tuple[list[float], list[float]]:
         missing = [q.name for q in self.parameters if q.name not in p]

@@ -44,7 +44,6 @@ def synthesize_targets(names: list[str], *, force: bool = False, root: Path | No
     """Synthesise (or reuse) each named controller; yields progress lines."""
     from wtftc.cache import ensure_controller
     from wtftc.config import load_controller
-    from wtftc.errors import NotYetImplemented
     from wtftc.lpv.verify import verify_file
 
     turbine = default_turbine()
@@ -53,14 +52,15 @@ def synthesize_targets(names: list[str], *, force: bool = False, root: Path | No
         if getattr(cfg, "type", None) != "lpv":
             yield f"{name}: not an LPV controller (type {cfg.type}); skipped"
             continue
-        if cfg.fault_tolerance == "passive":
-            raise NotYetImplemented(f"wtftc synthesize --controller {name} (PFTC)", 6)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             res = ensure_controller(cfg, turbine, root=root, force=force,
                                     verify_fn=lambda p: verify_file(p))
+        from wtftc.cache import CacheWarning
+
         for w in caught:
-            yield f"{name}: warning: {w.message}"
+            if issubclass(w.category, CacheWarning):
+                yield f"{name}: warning: {w.message}"
         if res.built:
             yield f"{name}: synthesised and verified -> {res.path} (entry {res.entry.name})"
             yield from _report_lines(res.verification)

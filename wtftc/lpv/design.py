@@ -7,7 +7,7 @@ the AFTC (both parameters measured). It returns plain data that
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from wtftc.errors import WtftcError
 from wtftc.lpv.model import LPVModel, ModelScaling, Weights, build_lpv_model
@@ -28,6 +28,7 @@ class Design:
     fault_tolerance: str
     model: LPVModel
     result: SynthesisResult
+    attrs: dict = field(default_factory=dict)  # extra HDF5 attrs (the PFTC's gamma_f, Delta vertices, record)
 
 
 def model_from_config(cfg, turbine, surface) -> LPVModel:
@@ -73,11 +74,10 @@ def design_controller(cfg, turbine, surface) -> Design:
         When the solver reports anything but optimal / optimal_inaccurate, with
         the controller name, the status and the likely cause.
     """
-    if cfg.fault_tolerance != "active":
-        raise SynthesisFailed(
-            f"controller '{cfg.name}': fault_tolerance '{cfg.fault_tolerance}' is the PFTC (issue 6), "
-            "not available yet; only 'active' can be synthesised"
-        )
+    if cfg.fault_tolerance == "passive":
+        from wtftc.lpv.pftc import design_pftc  # issue 6
+
+        return design_pftc(cfg, turbine, surface)
     model = model_from_config(cfg, turbine, surface)
     structure = LyapunovStructure(cfg.lyapunov.X, cfg.lyapunov.Y)
     result = synthesize(model.plant, structure, settings_from_config(cfg))
