@@ -283,13 +283,13 @@ def test_passive_plant_maps_theta_f_to_delta():
         np.ones((1, 1)), A_theta=(A1, A2), B1_theta=(z31, z31), C1_theta=(np.zeros((2, 3)),) * 2,
         D11_theta=(z21, z21), theta_box=((-1.0, 1.0), (-1.0, 1.0)), theta_rate=((-1.0, 1.0), (0.0, 0.0)),
     )
-    pas = passive_plant(meas, 1, nominal=1.0)
-    assert pas.n_theta == 1 and pas.n_delta == 1 and pas.delta_box == ((0.0, 1.0),)
+    pas = passive_plant(meas, 1)
+    assert pas.n_theta == 1 and pas.n_delta == 1 and pas.delta_box == ((-1.0, 1.0),)
     for th in (-1.0, 0.3):
-        for tf, d in ((1.0, 0.0), (-1.0, 1.0), (0.0, 0.5)):
-            np.testing.assert_allclose(pas.A((th,), (d,)), meas.A((th, tf)), atol=1e-12)
+        for tf in (1.0, -1.0, 0.2):
+            np.testing.assert_allclose(pas.A((th,), (tf,)), meas.A((th, tf)), atol=1e-12)
     with pytest.raises(ValueError, match="frozen"):
-        passive_plant(meas, 0, nominal=1.0)
+        passive_plant(meas, 0)
 
 
 def test_reliable_gamma_formulas():

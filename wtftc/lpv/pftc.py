@@ -69,6 +69,7 @@ References
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -102,6 +103,8 @@ __all__ = [
     "solve_necessary",
     "solve_fixed",
     "synthesize_pftc",
+    "passive_settings_from_config",
+    "design_pftc",
 ]
 
 Init = Literal["X", "Y"]
@@ -208,35 +211,30 @@ class ReliableGamma:
         return float(out) if out.ndim == 0 else out
 
 
-def passive_plant(plant: AffinePlant, index: int, *, nominal: float) -> AffinePlant:
+def passive_plant(plant: AffinePlant, index: int) -> AffinePlant:
     """Turn measured parameter ``index`` of ``plant`` into the unmeasured Delta of the PFTC (9b).
 
     The parameter must enter A only (B1, C1, D11 independent of it) and have a
-    zero rate bound (a frozen fault). Delta is re-normalised to [0, 1] with
-    Delta = 0 at ``nominal`` (the fault-free end of the parameter's box, in the
-    plant's normalised units) and Delta = 1 at the other (faulty) end, so that
-    A(theta) of the returned plant is the fault-free model the controller is
-    built on (NOTES 5):
+    zero rate bound (a frozen fault). Its normalisation is kept (the model's
+    [-1, 1], so the cache's physical <-> normalised map is the same for
+    measured and unmeasured parameters): A(theta, Delta) = A(theta) + Delta*A^Delta
+    with A(theta) the model at the centre of the fault range.
 
-        A = A0 + t*A_t = (A0 + t_n*A_t) + Delta*((t_f - t_n)*A_t),  t = t_n + Delta*(t_f - t_n).
+    Which Delta the controller's own model (24) uses does not matter: moving it
+    by c changes A^ by c*X*A^Delta*Y in the solution of (19) and leaves the
+    realised controller (24) unchanged.
     """
     k = plant.n_theta
     if not 0 <= index < k:
         raise ValueError(f"parameter index {index} out of range (plant has {k} measured parameters)")
-    lo, hi = plant.theta_box[index]
-    if not (np.isclose(nominal, lo) or np.isclose(nominal, hi)):
-        raise ValueError(f"nominal must be one end of the parameter box {plant.theta_box[index]} (got {nominal!r})")
-    t_n = lo if np.isclose(nominal, lo) else hi
-    t_f = hi if t_n == lo else lo
     for name in ("B1_theta", "C1_theta", "D11_theta"):
         if np.any(getattr(plant, name)[index]):
             raise ValueError(f"the unmeasured parameter may enter A only ({name}[{index}] is non-zero), form (11)")
     if any(r != 0.0 for r in plant.theta_rate[index]):
         raise ValueError(f"the unmeasured parameter must be frozen (rate bound {plant.theta_rate[index]}, expected (0, 0))")
     keep = [i for i in range(k) if i != index]
-    A_t = plant.A_theta[index]
     return AffinePlant(
-        A0=plant.A0 + t_n * A_t,
+        A0=plant.A0,
         B1_0=plant.B1_0,
         B2=plant.B2,
         C1_0=plant.C1_0,
@@ -248,10 +246,10 @@ def passive_plant(plant: AffinePlant, index: int, *, nominal: float) -> AffinePl
         B1_theta=tuple(plant.B1_theta[i] for i in keep),
         C1_theta=tuple(plant.C1_theta[i] for i in keep),
         D11_theta=tuple(plant.D11_theta[i] for i in keep),
-        A_delta=plant.A_delta + ((t_f - t_n) * A_t,),
+        A_delta=plant.A_delta + (plant.A_theta[index],),
         theta_box=tuple(plant.theta_box[i] for i in keep),
         theta_rate=tuple(plant.theta_rate[i] for i in keep),
-        delta_box=plant.delta_box + ((0.0, 1.0),),
+        delta_box=plant.delta_box + (plant.theta_box[index],),
     )
 
 
@@ -260,7 +258,9 @@ def _nominal_fault_vertices(plant: AffinePlant, delta_nominal: float | None) -> 
         raise ValueError(f"the PFTC needs exactly one unmeasured parameter Delta (plant has {plant.n_delta})")
     lo, hi = plant.delta_box[0]
     if delta_nominal is None:
-        delta_nominal = lo if abs(lo) <= abs(hi) else hi  # Delta = 0 is fault-free (NOTES 5)
+        if abs(lo) == abs(hi):
+            raise ValueError(f"delta_nominal is needed: the ends of delta_box {plant.delta_box[0]} are symmetric")
+        delta_nominal = lo if abs(lo) < abs(hi) else hi  # the end nearer Delta = 0 (NOTES 5)
     if not (np.isclose(delta_nominal, lo) or np.isclose(delta_nominal, hi)):
         raise ValueError(f"delta_nominal must be one end of delta_box {plant.delta_box[0]} (got {delta_nominal!r})")
     d_n = lo if np.isclose(delta_nominal, lo) else hi
@@ -621,6 +621,26 @@ class PFTCResult:
         return float(sum(s.info.compile_time for s in self.steps if s.info is not None))
 
     @property
+    def final_result(self) -> SynthesisResult | None:
+        """The :class:`wtftc.lpv.synthesis.SynthesisResult` of the solve that produced ``values``."""
+        return next((s.result for s in self.steps if s.values is not None and s.values is self.values), None)
+
+    def summary(self) -> dict:
+        """JSON-ready record of the procedure (stored in the cache file)."""
+        return {
+            "gamma_n": self.gamma_n, "gamma_f": self.gamma_f, "robust": self.passive.robust,
+            "init": self.passive.init, "centre": self.passive.centre, "centre_slack": self.passive.centre_slack,
+            "centre_bound": self.passive.centre_bound, "refine_iterations": self.passive.refine_iterations,
+            "gamma_lower": self.gamma_lower, "gamma_lower_X": self.gamma_lower_X,
+            "gamma_lower_Y": self.gamma_lower_Y, "two_step_gamma_n": self.two_step_gamma_n,
+            "steps": [{"kind": s.kind, "status": s.status, "gamma": s.gamma,
+                       "solve_time": s.info.solve_time if s.info else None,
+                       "compile_time": s.info.compile_time if s.info else None,
+                       "wall_time": s.info.wall_time if s.info else None} for s in self.steps],
+            "wall_time": self.wall_time,
+        }
+
+    @property
     def refinement(self) -> list[tuple[str, str, float]]:
         """(kind, status, gamma_n) of every (19) solve: step 2 then the refinements."""
         return [(s.kind, s.status, s.gamma) for s in self.steps if s.kind.startswith("fixed")]
@@ -728,3 +748,61 @@ def synthesize_pftc(
         if improvement < passive.refine_tol:
             break
     return done(best.status, best.gamma, best.values, two_step)
+
+
+# --------------------------------------------------------------------------- config -> design
+
+
+def passive_settings_from_config(cfg) -> PassiveSettings:
+    """:class:`PassiveSettings` from an LPV controller config's ``passive`` block."""
+    p = cfg.passive
+    extra = {k: getattr(p, k) for k in ("centre", "centre_slack", "centre_bound", "refine_tol") if hasattr(p, k)}
+    return PassiveSettings(gamma_f=p.gamma_f, init=p.init, refine_iterations=p.refine_iterations,
+                           robust=p.robust, **extra)
+
+
+def design_pftc(cfg, turbine, surface):
+    """Build the model and run :func:`synthesize_pftc` for a passive config; a :class:`wtftc.lpv.design.Design`.
+
+    theta_f (the model's second parameter, omega_n^2) becomes the unmeasured
+    Delta; its fault-free end is the larger omega_n^2 (7 % air, NOTES 2).
+    The returned design's ``attrs`` carry gamma_f, the physical Delta
+    vertices and the procedure record for the cache file.
+
+    Raises
+    ------
+    wtftc.lpv.design.SynthesisFailed
+        When a step gives no solution, naming the controller, the step, the
+        status and the likely cause. Nothing is cached.
+    """
+    from wtftc.lpv.design import Design, SynthesisFailed, model_from_config, settings_from_config
+
+    model = model_from_config(cfg, turbine, surface)
+    plant = passive_plant(model.plant, 1)
+    f_lo, f_hi = model.ranges[1]
+    nominal = 1.0  # normalised end of the larger omega_n^2 = fault-free
+    structure = LyapunovStructure(cfg.lyapunov.X, cfg.lyapunov.Y)
+    passive = passive_settings_from_config(cfg)
+    res = synthesize_pftc(plant, structure, settings_from_config(cfg), passive, delta_nominal=nominal)
+    if not res.has_solution:
+        cause = {
+            "infeasible": "the reliable specification asks for more than the controller can give: raise "
+            "passive.gamma_f, try passive.robust: true, or lower k_S / k_M",
+            "infeasible_inaccurate": "probably infeasible with the step-1 matrix; try passive.init: X, "
+            "or a larger passive.gamma_f",
+            "solver_error": "numerical trouble in the solver (try solver.name: cvxopt, or the scaling block)",
+        }.get(res.status, "see the solver message")
+        raise SynthesisFailed(
+            f"controller '{cfg.name}': PFTC synthesis failed: {res.message} (solver status '{res.status}', "
+            f"{res.settings.solver}); likely cause: {cause}. Nothing was cached."
+        )
+    final = res.final_result
+    result = dataclasses.replace(final, gamma=res.gamma_n, gamma_opt=res.gamma_n)
+    attrs = {
+        "gamma_f": res.gamma_f,
+        "pftc_robust": bool(passive.robust),
+        "delta_nominal": f_hi,
+        "delta_fault": f_lo,
+        "pftc": json.dumps(res.summary(), default=str),
+    }
+    return Design(cfg.name, cfg.fault_tolerance, dataclasses.replace(model, plant=plant), result, attrs)
