@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _simhelp import QUIET as QUIET_TURBINE
 from _simhelp import SURF, TURBINE, calm, constant, pi_for
 
 from wtftc.control.pi import reference_pi
@@ -140,3 +141,18 @@ def test_matrix_exponential_matches_scipy():
             np.testing.assert_allclose(_expm(big), ref, rtol=1e-12, atol=1e-15 * np.abs(ref).max())
             phi, gam, _ = _foh(a, b, h)
             np.testing.assert_allclose(phi, scipy.linalg.expm(a * h), rtol=1e-12, atol=1e-14)
+
+
+def test_blade_slamming_into_the_end_stop_stays_on_the_cp_surface():
+    """A pitch driven into the -2 deg stop at the full slew rate stops there.
+
+    Regression: the pitch interpolant inside a step (for the aerodynamics at
+    the Gauss points) overshot the stop after the rate jump to zero, and the
+    run ended as "diverged: pitch angle left the Cp surface's range".
+    """
+    lo = TURBINE.pitch.min_angle
+    r = simulate(QUIET_TURBINE, calm(18.0, 2.5), constant(np.radians(-10.0), TURBINE.generator.rated_torque),
+                 decimation=1)
+    assert r.status == "ok", r.reason
+    assert r.beta.min() >= lo - 1e-12
+    assert np.isclose(r.beta[-1], lo).all()  # it reached the stop and stayed there

@@ -716,6 +716,10 @@ def _run(
                     bend[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fb)
                     bq1[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + _G1 * (fb - fa))
                     bq3[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + (1.0 - _G1) * (fb - fa))
+                    # a blade that hits an end stop has a rate jump: the cubic may overshoot the stop
+                    bend[i] = min(max(bend[i], p[P_BMIN]), p[P_BMAX])
+                    bq1[i] = min(max(bq1[i], p[P_BMIN]), p[P_BMAX])
+                    bq3[i] = min(max(bq3[i], p[P_BMIN]), p[P_BMAX])
                 status = _mech_step(
                     x, bend, bq1, bq3, tg_mean, v0 + fa * (v1 - v0), v0 + fb * (v1 - v0), h / nm, nm - 1,
                     phi_dt, gam_dt, gsl_dt, phi_dh, gam_dh, phi_tw, gam_tw, gsl_tw,
