@@ -13,4 +13,13 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__"]
+__all__ = ["__version__", "load_controller"]
+
+
+def __getattr__(name: str):
+    """Lazy exports: ``wtftc.load_controller`` (HDF5 controller API, :mod:`wtftc.cache`)."""
+    if name == "load_controller":
+        from wtftc.cache import load_controller
+
+        return load_controller
+    raise AttributeError(f"module 'wtftc' has no attribute {name!r}")
