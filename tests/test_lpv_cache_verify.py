@@ -11,7 +11,14 @@ import numpy as np
 import pytest
 
 import wtftc
-from wtftc.cache import CacheError, CacheWarning, cache_key, check_file, ensure_controller, write_controller
+from wtftc.cache import (
+    CacheError,
+    CacheWarning,
+    cache_key,
+    check_file,
+    ensure_controller,
+    write_controller,
+)
 from wtftc.config import load_controller as load_cfg
 from wtftc.lpv.cli_support import default_turbine
 from wtftc.lpv.design import SynthesisFailed, design_controller
