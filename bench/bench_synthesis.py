@@ -1,0 +1,56 @@
+"""AFTC synthesis wall time (target <= 15 s), compile vs solve, problem size.
+
+Builds the model from ``configs/controllers/aftc.yaml`` and solves Theorem 2
+once with the configured solver (no conditioning re-solve, no verification),
+and once with the second solver (CVXOPT) side by side, so the ratio is
+measured in one run.
+"""
+
+from __future__ import annotations
+
+import time
+
+
+def _one(cfg, tb, surf, solver):
+    from wtftc.lpv.design import model_from_config, settings_from_config
+    from wtftc.lpv.synthesis import LyapunovStructure, build_problem, solve_problem
+
+    t0 = time.perf_counter()
+    model = model_from_config(cfg, tb, surf)
+    t_model = time.perf_counter() - t0
+    st = settings_from_config(cfg)
+    st = type(st)(**{**st.__dict__, "solver": solver, "conditioning_resolve": False})
+    t0 = time.perf_counter()
+    built = build_problem(model.plant, LyapunovStructure(cfg.lyapunov.X, cfg.lyapunov.Y), st)
+    t_build = time.perf_counter() - t0
+    info = solve_problem(built, st)
+    return t_model, t_build, info, built
+
+
+def run() -> list[dict]:
+    from wtftc.config import load_controller
+    from wtftc.lpv.cli_support import default_turbine
+    from wtftc.turbine.aero import load_surface
+
+    cfg = load_controller("aftc")
+    tb = default_turbine()
+    surf = load_surface(tb.aerodynamics)
+    rows = []
+    base = None
+    for solver in (cfg.solver.name, "cvxopt" if cfg.solver.name != "cvxopt" else "clarabel"):
+        t_model, t_build, info, built = _one(cfg, tb, surf, solver)
+        total = t_model + t_build + info.wall_time
+        base = base or total
+        sizes = sorted(set(built.lmi_sizes))
+        rows.append({
+            "what": f"AFTC synthesis ({solver})", "n": 1, "median_s": total, "ratio": total / base,
+            "note": (f"status {info.status}; model {t_model:.2f} s, build {t_build:.2f} s, cvxpy compile "
+                     f"{info.compile_time:.2f} s, solver {info.solve_time:.2f} s, iters {info.iterations}; "
+                     f"{info.n_scalar_variables} scalar vars; {built.n_lmi} LMIs of sizes {sizes}; target <= 15 s"),
+        })
+    return rows
+
+
+if __name__ == "__main__":  # pragma: no cover
+    for r in run():
+        print(r)
