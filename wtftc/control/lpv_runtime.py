@@ -224,6 +224,22 @@ def _pack(ctrl) -> tuple[np.ndarray, int]:
     sol = ctrl.solution
     pl = ctrl.plant
     n = pl.n
+    if pl.n_theta == 1 and pl.n_delta == 1:
+        # PFTC (issue 6): theta_f is unmeasured. Pack it as a second parameter whose coefficients
+        # are all zero (Y, A^, B^, C^, D^ and the controller's model A(theta) are Delta-free),
+        # so theta_f cannot influence the controller; the factory also sets fault_source to
+        # "fault_free", so lpv_step reads no fault information at all.
+        z = np.zeros_like
+        sol = dict(sol)
+        for k in ("Y", "Ah", "Bh", "Ch", "Dh"):
+            sol[k] = np.concatenate([sol[k], z(sol[k][:1])])
+        if not len(sol["X"]) or not np.any(sol["X"]):
+            sol["X"] = np.zeros((2, n, n))
+        blocks = [sol["X0"], sol["Y0"], sol["Y"][0], sol["Y"][1]]
+        for k in ("Ah", "Bh", "Ch", "Dh"):
+            blocks += [sol[k + "0"], sol[k][0], sol[k][1]]
+        blocks += [pl.A0, pl.A_theta[0], np.zeros_like(pl.A0), pl.B2, pl.C2]
+        return np.concatenate([np.ascontiguousarray(b, dtype=float).ravel() for b in blocks]), n
     if pl.n_theta != 2 or pl.ny != _NY or pl.nu != 1:
         raise ValueError("the run-time supports the AFTC layout: two measured parameters, 3 measurements, 1 input")
     if np.any(sol["X"]):
@@ -281,15 +297,13 @@ def build_lpv_controller(cfg, turbine, scenario) -> ControllerSpec:
     """Kernel spec for an LPV controller config: loads (or synthesises) results/controllers/NAME.h5."""
     from wtftc.cache import ensure_controller, load_controller
     from wtftc.control.factory import initial_mean_wind, surface_for
-    from wtftc.errors import WtftcError
-
-    if cfg.fault_tolerance != "active":
-        raise WtftcError(f"controller '{cfg.name}': the PFTC run-time is issue 6")
     from wtftc.lpv.verify import verify_file
 
     res = ensure_controller(cfg, turbine, verify_fn=lambda p: verify_file(p))
     ctrl = load_controller(res.path)
     rt = cfg.runtime
+    if cfg.fault_tolerance == "passive":  # PFTC: no fault information reaches the controller (issue 6)
+        rt = rt.model_copy(update={"fault_source": "fault_free"})
     wp = fp = None
     v0 = initial_mean_wind(scenario)
     if rt.wind_source == "estimator":
