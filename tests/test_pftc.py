@@ -301,3 +301,21 @@ def test_reliable_gamma_formulas():
     assert rg.paper_gamma_at(0.5) == pytest.approx(2 * 0.5 * 1.0 / 1.5)  # harmonic mean
     with pytest.raises(ValueError, match="outside the designed fault range"):
         rg.gamma_at(200.0)
+
+
+@pytest.mark.slow
+def test_turbine_pftc_two_step_is_between_its_bounds():
+    """Shipped pftc config on the turbine model: the two-step gamma_n lies above the step-1 lower bound."""
+    from wtftc.config import load_controller, load_turbine
+    from wtftc.lpv.design import model_from_config, settings_from_config
+    from wtftc.lpv.pftc import passive_settings_from_config
+    from wtftc.turbine.aero import load_surface
+
+    cfg = load_controller("pftc")
+    tb = load_turbine("sloth2010")
+    m = model_from_config(cfg, tb, load_surface(tb.aerodynamics))
+    r = synthesize_pftc(passive_plant(m.plant, 1), STRUCT, settings_from_config(cfg),
+                        passive_settings_from_config(cfg), delta_nominal=1.0)
+    assert r.has_solution, r.message
+    assert r.gamma_lower <= r.gamma_n < cfg.passive.gamma_f
+    assert r.gamma_at(-1.0) == pytest.approx(cfg.passive.gamma_f)
