@@ -188,6 +188,11 @@ class LPVRuntime(Frozen):
     wind_source: Literal["estimator", "oracle"] = Field("estimator", description="theta_op from the wind estimator or the true wind")
     fault_source: Literal["estimator", "oracle"] = Field("estimator", description="theta_f from the fault estimator or the truth (AFTC only)")
     discretization: Literal["tustin", "zoh"] = Field("tustin", description="continuous controller -> 100 Hz; our choice")
+    offset_time_constant_s: float = Field(
+        30.0, ge=-1.0, le=1e4,
+        description="low-pass [s] on the scheduling wind for the trajectory offsets beta_op(v); 0: unfiltered "
+        "(unstable with the estimator: v_hat depends on beta), -1: frozen at the initial wind; LPV engineer",
+    )
     fault_estimator: FaultEstimatorSettings = Field(
         FaultEstimatorSettings(), description="fault diagnosis settings (issue 7, docs/diagnosis.md)"
     )

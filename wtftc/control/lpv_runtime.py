@@ -19,7 +19,13 @@ At every sample (100 Hz):
    (conditional-update anti-windup; below-rated gusts drive the pitch to beta_min).
 
 The LPV model is in deviations from the steady trajectory, hence the
-beta_op(v_hat) offsets in 3 and 4 (beta_op tabulated from the cache file).
+beta_op offsets in 3 and 4 (beta_op tabulated from the cache file). They use a
+low-passed wind (``runtime.offset_time_constant_s``, default 30 s): with the
+raw v_hat the offsets close a fast positive loop beta -> v_hat -> beta_op(v_hat)
+(the estimator inverts T_a(v, omega_r, beta), so dv_hat/dbeta ~ 44 m/s/rad and
+dbeta_op/dv ~ 0.019 rad/(m/s): loop gain ~0.84), measured over 1000 s of
+nominal7: rms speed error 1.35 rad/s unfiltered, 0.47 rad/s with 30 s, 0.48
+frozen. The controller's near-integral action (W_S) absorbs the slow rest.
 
 Parameter vector layout (``params``, float64), header of ``_H`` entries, then blocks:
 
@@ -33,11 +39,12 @@ Parameter vector layout (``params``, float64), header of ``_H`` entries, then bl
     22 offset wind-estimator state (in ``state``)  23 its length
     24 offset fault-estimator state  25 its length
     26 offset matrices  27 v range lo  28 v range hi  29 f lo  30 f hi
+    31 tau_offset [s]: wind used for the trajectory offsets (0: v_hat, > 0: low-pass, < 0: v0)
     then trajectory v [n_traj], beta [n_traj]; matrices (C order):
     X, Y0, Y1, Y2, Ah0..2, Bh0..2 (n x 3), Ch0..2 (1 x n), Dh0..2 (1 x 3),
     A0, A1, A2, B2 (n x 1), C2 (3 x n); then the estimator parameters.
 
-State vector: [x_c (n), beta_ref_prev, wind estimator state, fault estimator state].
+State vector: [x_c (n), beta_ref_prev, v_off, wind estimator state, fault estimator state].
 """
 
 from __future__ import annotations
@@ -193,8 +200,14 @@ def lpv_step(t, y, state, params, u):
     # 2. controller at theta, discretised
     Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
     Ad, Bd, Cd, Dd = _discretize(Ac, Bc, Cc, Dc, h, int(params[17]))
-    # 3. deviations from the trajectory point at v
-    b_op = _interp(v, tv, tb)
+    # 3. deviations from the trajectory point at the offset wind v_off: v itself (tau = 0),
+    # a first-order low-pass of v (tau > 0), or frozen at the initial wind (tau < 0)
+    tau = params[31]
+    if tau > 0.0:
+        state[n + 1] += (h / (tau + h)) * (v - state[n + 1])
+    elif tau == 0.0:
+        state[n + 1] = v
+    b_op = _interp(state[n + 1], tv, tb)
     ys = np.empty(_NY)
     ys[0] = (y[Y_OMEGA_G] - params[4]) / params[13]
     ys[1] = (y[Y_OMEGA_R] - params[5]) / params[14]
@@ -263,6 +276,7 @@ def lpv_params(
     beta_limits: tuple[float, float] = (math.radians(-2.0), math.radians(90.0)),
     wind_params: np.ndarray | None = None,
     fault_params: np.ndarray | None = None,
+    offset_time_constant: float = 0.0,
 ) -> tuple[np.ndarray, int]:
     """Pack a :class:`wtftc.cache.LoadedController` for :func:`lpv_step`; returns (params, n)."""
     mats, n = _pack(ctrl)
@@ -290,6 +304,7 @@ def lpv_params(
     h[20], h[21] = off_f, fp.size
     h[26] = off_m
     h[27], h[28], h[29], h[30] = vlo, vhi, flo, fhi
+    h[31] = offset_time_constant
     return np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp]).astype(np.float64), n
 
 
@@ -319,9 +334,10 @@ def build_lpv_controller(cfg, turbine, scenario) -> ControllerSpec:
     params, n = lpv_params(
         ctrl, wind_source=rt.wind_source, fault_source=rt.fault_source, discretization=rt.discretization,
         beta_limits=(p.min_angle, p.max_angle), wind_params=wp, fault_params=fp,
+        offset_time_constant=float(getattr(rt, "offset_time_constant_s", 30.0)),
     )
-    parts = [np.zeros(n), [np.interp(v0, ctrl.trajectory["v"], ctrl.trajectory["beta"])]]
-    off = n + 1
+    parts = [np.zeros(n), [np.interp(v0, ctrl.trajectory["v"], ctrl.trajectory["beta"]), v0]]
+    off = n + 2
     if wp is not None:
         from wtftc.control.wind_estimator import wind_estimator_state0
 
