@@ -22,7 +22,7 @@ solver:
   name: clarabel
   options: {}
   norm_bound: 1.0e4
-  conditioning_resolve: true
+  conditioning_resolve: false       # LPV engineer: the re-solve ends in a solver error on this plant (docs/lpv.md)
 scaling:                           # per-unit state scaling, design NOTES 4
   omega_r: 0.01                    # [rad/s]
   omega_g: 1.0                     # [rad/s]
