@@ -205,6 +205,15 @@ class LPVPassive(Frozen):
     init: Literal["X", "Y"] = Field("X", description="which Lyapunov matrix the two-step method fixes first, paper (20)")
     refine_iterations: int = Field(0, ge=0, le=100, description="extra alternating (X, Y) iterations; 0: paper's method")
     robust: bool = Field(False, description="design for the fault as unmeasured Delta over the whole range")
+    step1: Literal["necessary", "relaxation"] = Field(
+        "necessary", description="step-1 matrix from the necessary condition (20)/(21) (paper) or the convex "
+        "relaxation of (19) (X*A^Delta*Y free); docs/pftc.md"
+    )
+    centre: bool = Field(True, description="step1 necessary: take the max-margin point of (20)/(21) at "
+                         "(1 + centre_slack)*gamma_lower instead of the gamma-optimal one; false: paper literally")
+    centre_slack: float = Field(0.3, gt=0, le=10, description="kappa in (1 + kappa)*gamma_lower for centring [-]")
+    centre_bound: float = Field(1e3, gt=0, le=1e8, description="R_c in t*I <= X <= R_c*I during centring [-] (scaled)")
+    refine_tol: float = Field(1e-3, gt=0, lt=1, description="stop refining when gamma_n improves by less than this [-]")
 
 
 class LPVControllerConfig(Frozen):

@@ -1,14 +1,16 @@
 # PFTC: passive fault-tolerant LPV controller, scheduled on the estimated wind only; the fault is unmeasured (paper Sec. III-D)
+# weights, scheduling, lyapunov, solver and scaling are IDENTICAL to aftc.yaml (paper: same performance
+# specification for a direct comparison); tests/test_pftc.py::test_pftc_spec_equals_aftc_spec checks it
 name: pftc
 type: lpv
 fault_tolerance: passive
 weights:                           # paper Fig. 4, (25)-(27); values: design NOTES 3-4
-  k_S: 0.1                         # W_S = k_S/(s + eps_S) [-]
+  k_S: 1.0                         # W_S = k_S/(s + eps_S) [-]; LPV engineer: crossover ~2.5 rad/s, PM 56 deg, GM 12 dB (docs/lpv.md)
   eps_S: 0.01                      # [rad/s]
-  k_M: 0.5                         # W_M gain [-]
+  k_M: 0.2                         # W_M gain [1/deg] on beta_ref; LPV engineer (docs/lpv.md)
   omega_3p: null                   # [rad/s]; null = 3 * omega_r,nom
   disturbance_gain_m_s: 1.0        # W_D gain [m/s]
-  noise_omega_g: 0.5               # [rad/s]
+  noise_omega_g: 0.016             # [rad/s]; the sensor std (paper II-E), NOTES 3
   noise_omega_r: 0.025             # [rad/s]
   noise_beta_deg: 0.2              # [deg]
   noise_T_g: 90.0                  # [N m]
@@ -21,8 +23,8 @@ lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works 
 solver:
   name: clarabel
   options: {}
-  norm_bound: 1.0e6
-  conditioning_resolve: true
+  norm_bound: 1.0e4
+  conditioning_resolve: false       # LPV engineer: the re-solve ends in a solver error on this plant (docs/lpv.md)
 scaling:                           # per-unit state scaling, design NOTES 4
   omega_r: 0.01                    # [rad/s]
   omega_g: 1.0                     # [rad/s]
@@ -34,8 +36,12 @@ runtime:
   wind_source: estimator
   fault_source: estimator
   discretization: tustin
-passive:                           # used by the PFTC only
-  gamma_f: 1.0
-  init: X
+passive:                           # used by the PFTC only (docs/pftc.md, "Shared spec")
+  gamma_f: 3.0                     # [-] paper: 1, which is not certifiable on this spec: the best robust gamma found is
+                                   # 2.19 and gamma_f = 1 and 2.3 (1.05 x 2.19) fail in step 2; 3.0 is the smallest value
+                                   # tried that certifies (gamma values depend on the weights: the paper's 1 has no
+                                   # absolute meaning across weight choices)
+  init: Y                          # fix Y from step 1 ((21)/relaxation); init X fails in step 2 on this spec
+  step1: relaxation                # step-1 matrix from the convex relaxation of (19) (X*A^Delta*Y free)
   refine_iterations: 0
   robust: false

@@ -102,6 +102,7 @@ __all__ = [
     "build_necessary_problem",
     "solve_necessary",
     "solve_fixed",
+    "solve_relaxation",
     "synthesize_pftc",
     "passive_settings_from_config",
     "design_pftc",
@@ -139,6 +140,12 @@ class PassiveSettings:
         kappa in (1 + kappa)*gamma_lower [-].
     centre_bound : float
         R_c in t*I <= X <= R_c*I (or Y) during the centring solve [-].
+    step1 : {"necessary", "relaxation"}
+        Where the step-1 matrix comes from: the necessary condition (20)/(21)
+        (paper; with ``centre``), or the convex relaxation of (19) in which
+        X*A^Delta*Y is replaced by a free matrix (:func:`solve_relaxation`;
+        X, Y, B^, C^, D^ Delta-independent). The relaxation's optimum is a
+        lower bound on the BMI's gamma_n at least as tight as (20)/(21).
     """
 
     gamma_f: float = 1.0
@@ -149,8 +156,11 @@ class PassiveSettings:
     centre: bool = True
     centre_slack: float = 0.3
     centre_bound: float = 1e3
+    step1: Literal["necessary", "relaxation"] = "necessary"
 
     def __post_init__(self) -> None:
+        if self.step1 not in ("necessary", "relaxation"):
+            raise ValueError(f"passive.step1 must be 'necessary' or 'relaxation' (got {self.step1!r})")
         if self.init not in ("X", "Y"):
             raise ValueError(f"passive.init must be 'X' or 'Y' (got {self.init!r})")
         if not self.gamma_f > 0:
@@ -520,6 +530,32 @@ def solve_necessary(
     return PFTCStep(kind, info.status, g, info, values=vals)
 
 
+def solve_relaxation(
+    plant: AffinePlant,
+    structure: LyapunovStructure,
+    settings: SynthesisSettings,
+    *,
+    gamma,
+) -> PFTCStep:
+    """Convex relaxation of the PFTC's (19): X*A^Delta*Y replaced by a free matrix H.
+
+    Every solution of the BMI gives a solution of the relaxation (H = X*A^Delta*Y),
+    so its optimum is a lower bound on the BMI's gamma_n (same Lyapunov
+    structure), and it contains (20) and (21) as principal sub-matrices, so the
+    bound is at least max(gamma_lower_X, gamma_lower_Y). Its X and Y are
+    Delta-independent and come with Delta-independent B^, C^, D^: a start for
+    step 2 that is compatible with a Delta-independent controller. Never raises.
+    """
+    from wtftc.lpv.synthesis import _values, build_problem
+
+    built = build_problem(plant, structure, settings, gamma=gamma, relax_delta=True)
+    info = solve_problem(built, settings)
+    if info.status not in ("optimal", "optimal_inaccurate"):
+        return PFTCStep("relaxation", info.status, float("nan"), info)
+    return PFTCStep("relaxation", info.status, float(built.gamma.value), info,
+                    values=_values(built.variables, plant))
+
+
 def solve_fixed(
     plant: AffinePlant,
     structure: LyapunovStructure,
@@ -590,6 +626,7 @@ class PFTCResult:
     two_step_gamma_n: float = float("nan")
     wall_time: float = 0.0
     message: str = ""
+    gamma_lower_relaxation: float = float("nan")
 
     @property
     def ok(self) -> bool:
@@ -632,7 +669,8 @@ class PFTCResult:
             "init": self.passive.init, "centre": self.passive.centre, "centre_slack": self.passive.centre_slack,
             "centre_bound": self.passive.centre_bound, "refine_iterations": self.passive.refine_iterations,
             "gamma_lower": self.gamma_lower, "gamma_lower_X": self.gamma_lower_X,
-            "gamma_lower_Y": self.gamma_lower_Y, "two_step_gamma_n": self.two_step_gamma_n,
+            "gamma_lower_Y": self.gamma_lower_Y, "gamma_lower_relaxation": self.gamma_lower_relaxation,
+            "step1": self.passive.step1, "two_step_gamma_n": self.two_step_gamma_n,
             "steps": [{"kind": s.kind, "status": s.status, "gamma": s.gamma,
                        "solve_time": s.info.solve_time if s.info else None,
                        "compile_time": s.info.compile_time if s.info else None,
@@ -703,7 +741,7 @@ def synthesize_pftc(
         return PFTCResult(
             passive, structure, settings, status, gamma_n, gf(gamma_n), max(lows) if lows else float("nan"),
             lower.get("X", float("nan")), lower.get("Y", float("nan")), d_n, d_f, values, steps, two_step,
-            time.perf_counter() - t0, msg,
+            time.perf_counter() - t0, msg, lower.get("relaxation", float("nan")),
         )
 
     first = passive.init
@@ -715,9 +753,16 @@ def synthesize_pftc(
         lower[which] = st.gamma if st.has_solution else float("nan")
         if which == first:
             picked = st
-    if not picked.has_solution:
+    if passive.step1 == "relaxation":
+        st = solve_relaxation(plant, structure, settings, gamma=rule)
+        steps.append(st)
+        lower["relaxation"] = st.gamma if st.has_solution else float("nan")
+        if not st.has_solution:
+            return done(st.status, float("nan"), None, msg=f"step 1 relaxation returned {st.status}")
+        picked = st
+    elif not picked.has_solution:
         return done(picked.status, float("nan"), None, msg=f"step 1 {eq[first]} returned {picked.status}")
-    if passive.centre:
+    if passive.centre and passive.step1 == "necessary":
         g_c = (1.0 + passive.centre_slack) * max(v for v in lower.values() if np.isfinite(v))
         if not passive.robust and g_c >= passive.gamma_f:
             return done("infeasible", float("nan"), None, msg=(
@@ -756,7 +801,8 @@ def synthesize_pftc(
 def passive_settings_from_config(cfg) -> PassiveSettings:
     """:class:`PassiveSettings` from an LPV controller config's ``passive`` block."""
     p = cfg.passive
-    extra = {k: getattr(p, k) for k in ("centre", "centre_slack", "centre_bound", "refine_tol") if hasattr(p, k)}
+    extra = {k: getattr(p, k) for k in ("centre", "centre_slack", "centre_bound", "refine_tol", "step1")
+             if hasattr(p, k)}
     return PassiveSettings(gamma_f=p.gamma_f, init=p.init, refine_iterations=p.refine_iterations,
                            robust=p.robust, **extra)
 

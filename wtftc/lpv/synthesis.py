@@ -385,8 +385,13 @@ def lmi_19a(
     theta_dot: Sequence[float],
     delta: Sequence[float],
     gamma,
+    Ah_delta: Sequence | None = None,
 ) -> cp.Expression:
     """The matrix of (19a) at one (theta, theta_dot, Delta); must be < 0.
+
+    ``Ah_delta`` (PFTC relaxation, :func:`wtftc.lpv.pftc.solve_relaxation`):
+    free matrices that replace the bilinear X*A^Delta_j*Y, so phi21 gets
+    sum_j Delta_j*Ah_delta_j' instead of Y*(A^Delta)'*X.
 
     Block layout (paper (19a), "(*)" = transpose of the term before it)::
 
@@ -414,7 +419,11 @@ def lmi_19a(
     t11 = X @ A + Bh @ C2
     phi11 = Xd + t11 + t11.T  # (19a)
     phi21 = Ah.T + A + B2 @ Dh @ C2  # (19a)
-    if np.any(A_lin_delta):
+    if Ah_delta is not None:
+        for d, Hj in zip(delta, Ah_delta, strict=True):
+            if d != 0.0:
+                phi21 = phi21 + d * Hj.T  # relaxation of the PFTC's bilinear term
+    elif np.any(A_lin_delta):
         phi21 = phi21 + Y @ A_lin_delta.T @ X  # (19a), PFTC only
     t22 = A @ Y + B2 @ Ch
     phi22 = -Yd + t22 + t22.T  # (19a)
@@ -443,7 +452,7 @@ def lmi_19b(V: SynthesisVariables, theta: Sequence[float], n: int, alpha: float 
 
 
 def theta_squared_coefficient(
-    plant: AffinePlant, V: SynthesisVariables, i: int, delta: Sequence[float]
+    plant: AffinePlant, V: SynthesisVariables, i: int, delta: Sequence[float], Ah_delta: Sequence | None = None
 ) -> cp.Expression:
     """F_ii: the coefficient of theta_i^2 in (19a) (the matrix of (19c), times -1... see below).
 
@@ -460,9 +469,9 @@ def theta_squared_coefficient(
     ep[i] = 1.0
     em[i] = -1.0
     g = 0.0  # gamma cancels in the second difference
-    Fp = lmi_19a(plant, V, ep, zero, delta, g)
-    Fm = lmi_19a(plant, V, em, zero, delta, g)
-    F0 = lmi_19a(plant, V, zero, zero, delta, g)
+    Fp = lmi_19a(plant, V, ep, zero, delta, g, Ah_delta)
+    Fm = lmi_19a(plant, V, em, zero, delta, g, Ah_delta)
+    F0 = lmi_19a(plant, V, zero, zero, delta, g, Ah_delta)
     return 0.5 * (Fp + Fm) - F0  # (19c)
 
 
@@ -500,6 +509,7 @@ def build_problem(
     objective: str = "gamma",
     alpha: float = 1.0,
     gamma_max: float | None = None,
+    relax_delta: bool = False,
 ) -> BuiltProblem:
     """Assemble the SDP of the module docstring.
 
@@ -513,8 +523,15 @@ def build_problem(
     objective : {"gamma", "conditioning"}
         ``conditioning``: minimise the common bound rho on X and Y at every vertex,
         with ``gamma <= gamma_max`` and (19b) with ``alpha``.
+    relax_delta : bool
+        PFTC relaxation: replace X*A^Delta_j*Y by free matrices (see :func:`lmi_19a`); the
+        problem is then convex with X, Y, B^, C^, D^ independent of Delta.
     """
     V = make_variables(plant, structure, fixed_X=fixed_X, fixed_Y=fixed_Y)
+    n_ = plant.n
+    Ahd = (
+        [cp.Variable((n_, n_), name=f"Ah_delta{j + 1}") for j in range(plant.n_delta)] if relax_delta else None
+    )
     n = plant.n
     m = settings.margin
     R = settings.norm_bound
@@ -532,7 +549,7 @@ def build_problem(
     if settings.multiconvexity != "none":
         for dv in d_vertices:
             for i in range(plant.n_theta):
-                Fii = _sym(theta_squared_coefficient(plant, V, i, dv))
+                Fii = _sym(theta_squared_coefficient(plant, V, i, dv, Ahd))
                 if settings.multiconvexity == "strict":
                     cons.append(Fii >> 0)  # (19c)
                 else:
@@ -546,7 +563,7 @@ def build_problem(
         gv = gamma(dv, g) if callable(gamma) else g
         for tv in th_vertices:
             for rv in rate_vertices:
-                F = _sym(lmi_19a(plant, V, tv, rv, dv, gv))
+                F = _sym(lmi_19a(plant, V, tv, rv, dv, gv, Ahd))
                 for i in range(plant.n_theta):
                     if (dv, i) in relax:
                         F = F + weights[i] * relax[(dv, i)]
