@@ -229,6 +229,25 @@ class LPVControllerConfig(Frozen):
     scaling: LPVScaling = LPVScaling()
     runtime: LPVRuntime = LPVRuntime()
     passive: LPVPassive = LPVPassive()
+    synthesis_of: str | None = Field(
+        None, exclude=True,
+        description="reuse the synthesised controller of this LPV config (e.g. aftc) and change only `runtime` "
+        "(e.g. the oracle theta_f); no second synthesis; left out of the cache key (issue 7, docs/diagnosis.md)",
+    )
+
+    @model_validator(mode="after")
+    def _check_synthesis_of(self) -> LPVControllerConfig:
+        if self.synthesis_of is None:
+            return self
+        if self.synthesis_of == self.name:
+            raise ValueError(f"synthesis_of must name another controller (got its own name '{self.name}')")
+        extra = sorted(self.model_fields_set - {"name", "type", "fault_tolerance", "runtime", "synthesis_of"})
+        if extra:
+            raise ValueError(
+                f"synthesis_of: {self.synthesis_of} takes the synthesis settings from '{self.synthesis_of}'; "
+                f"remove {', '.join(extra)} (allowed with synthesis_of: name, type, fault_tolerance, runtime)"
+            )
+        return self
 
 
 ControllerConfig = Annotated[ReferenceControllerConfig | LPVControllerConfig, Field(discriminator="type")]

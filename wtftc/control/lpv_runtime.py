@@ -6,7 +6,11 @@ At every sample (100 Hz):
    (:func:`wtftc.control.wind_estimator.wind_estimator_step`) or the oracle
    ``y[Y_V_TRUE]``; theta_f from the fault estimator
    (:func:`wtftc.control.fault_estimator.fault_estimator_step`) or the oracle
-   ``y[Y_THETA_F_TRUE]``; both clipped to the design box and normalised;
+   ``y[Y_THETA_F_TRUE]``, then corrupted by the scenario's diagnosis error
+   (:func:`wtftc.control.diagnosis_errors.apply_diagnosis_error`; AFTC only);
+   both clipped to the design box and normalised. The fault estimator runs at
+   every sample whenever it is packed (always for the AFTC, also with the
+   oracle source, so its state stays current); the PFTC packs neither;
 2. the continuous controller at theta by (24) (X constant, N = I,
    M' = I - X*Y(theta); :mod:`wtftc.lpv.realize`), re-implemented here in
    numba, then discretised with the sample time (Tustin by default, ZOH on
@@ -40,11 +44,16 @@ Parameter vector layout (``params``, float64), header of ``_H`` entries, then bl
     24 offset fault-estimator state  25 its length
     26 offset matrices  27 v range lo  28 v range hi  29 f lo  30 f hi
     31 tau_offset [s]: wind used for the trajectory offsets (0: v_hat, > 0: low-pass, < 0: v0)
+    32 offset diagnosis-error params  33 its length (0: no diagnosis error)
+    34 offset diagnosis-error state (in ``state``)  35 its length
     then trajectory v [n_traj], beta [n_traj]; matrices (C order):
     X, Y0, Y1, Y2, Ah0..2, Bh0..2 (n x 3), Ch0..2 (1 x n), Dh0..2 (1 x 3),
-    A0, A1, A2, B2 (n x 1), C2 (3 x n); then the estimator parameters.
+    A0, A1, A2, B2 (n x 1), C2 (3 x n); then the estimator and diagnosis-error parameters.
 
-State vector: [x_c (n), beta_ref_prev, v_off, wind estimator state, fault estimator state].
+State vector: [x_c (n), beta_ref_prev, v_off, theta_f, wind estimator state, fault estimator
+state, diagnosis-error state]. ``theta_f`` (index n + 2, also ``spec.info["theta_f_index"]``) is
+the fault parameter the controller scheduled on at the last sample [rad^2/s^2], after the
+diagnosis error and the clip: the kernel does not record it, so tests read it from the state.
 """
 
 from __future__ import annotations
@@ -54,6 +63,7 @@ import math
 import numba as nb
 import numpy as np
 
+from wtftc.control.diagnosis_errors import apply_diagnosis_error
 from wtftc.control.fault_estimator import fault_estimator_step
 from wtftc.control.wind_estimator import wind_estimator_step
 from wtftc.sim.interface import (
@@ -70,9 +80,9 @@ from wtftc.sim.interface import (
     ControllerSpec,
 )
 
-__all__ = ["lpv_step", "lpv_params", "build_lpv_controller"]
+__all__ = ["lpv_step", "lpv_params", "build_lpv_controller", "synthesis_config"]
 
-_H = 32
+_H = 36
 _NY = 3
 
 
@@ -185,16 +195,22 @@ def lpv_step(t, y, state, params, u):
         v = wind_estimator_step(y, state[so : so + sl], params[wo : wo + wl])
     else:
         v = y[Y_V_TRUE]
-    if params[3] > 1.5:
-        f = params[30]
-    elif params[3] > 0.5:
+    f_hat = 0.0
+    if params[21] > 0.5:  # the estimator always runs when packed (its state stays current)
         fo, fl = int(params[20]), int(params[21])
         so, sl = int(params[24]), int(params[25])
-        f = fault_estimator_step(y, state[n], state[so : so + sl], params[fo : fo + fl])
+        f_hat = fault_estimator_step(y, state[n], state[so : so + sl], params[fo : fo + fl])
+    if params[3] > 1.5:  # PFTC: fixed at the fault-free value, no diagnosis
+        f = params[30]
     else:
-        f = y[Y_THETA_F_TRUE]
+        f = f_hat if params[3] > 0.5 else y[Y_THETA_F_TRUE]
+        if params[33] > 0.5:  # the scenario's diagnosis error, on whichever source
+            do, dl = int(params[32]), int(params[33])
+            so, sl = int(params[34]), int(params[35])
+            f = apply_diagnosis_error(t, f, state[so : so + sl], params[do : do + dl])
     v = min(max(v, params[27]), params[28])
     f = min(max(f, params[29]), params[30])
+    state[n + 2] = f
     t0 = (v - params[9]) / params[10]
     t1 = (f - params[11]) / params[12]
     # 2. controller at theta, discretised
@@ -276,6 +292,7 @@ def lpv_params(
     beta_limits: tuple[float, float] = (math.radians(-2.0), math.radians(90.0)),
     wind_params: np.ndarray | None = None,
     fault_params: np.ndarray | None = None,
+    diagnosis_params: np.ndarray | None = None,
     offset_time_constant: float = 0.0,
 ) -> tuple[np.ndarray, int]:
     """Pack a :class:`wtftc.cache.LoadedController` for :func:`lpv_step`; returns (params, n)."""
@@ -285,6 +302,7 @@ def lpv_params(
     Ty, Tu = ctrl.scaling["T_y"], ctrl.scaling["T_u"]
     wp = np.zeros(0) if wind_params is None else np.asarray(wind_params, float)
     fp = np.zeros(0) if fault_params is None else np.asarray(fault_params, float)
+    dp = np.zeros(0) if diagnosis_params is None else np.asarray(diagnosis_params, float)
     nt = len(tr["v"])
     h = np.zeros(_H)
     h[0], h[1] = n, nt
@@ -300,44 +318,88 @@ def lpv_params(
     off_m = _H + 2 * nt
     off_w = off_m + mats.size
     off_f = off_w + wp.size
+    off_d = off_f + fp.size
     h[18], h[19] = off_w, wp.size
     h[20], h[21] = off_f, fp.size
+    h[32], h[33] = off_d, dp.size
     h[26] = off_m
     h[27], h[28], h[29], h[30] = vlo, vhi, flo, fhi
     h[31] = offset_time_constant
-    return np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp]).astype(np.float64), n
+    return np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp, dp]).astype(np.float64), n
+
+
+def synthesis_config(cfg):
+    """The config whose synthesis ``cfg`` runs: ``cfg`` itself, or the controller named by
+    ``cfg.synthesis_of`` (same cache entry, so no second synthesis). Raises ConfigError."""
+    name = getattr(cfg, "synthesis_of", None)
+    if name is None:
+        return cfg
+    from wtftc.config import LPVControllerConfig, load_controller
+    from wtftc.errors import ConfigError
+
+    base = load_controller(name)
+    problems = []
+    if not isinstance(base, LPVControllerConfig):
+        problems.append(f"controller '{cfg.name}': synthesis_of: '{name}' is not an LPV controller (type '{base.type}')")
+    elif base.synthesis_of is not None:
+        problems.append(
+            f"controller '{cfg.name}': synthesis_of: '{name}' itself has synthesis_of: '{base.synthesis_of}'; "
+            "name the synthesised controller directly"
+        )
+    elif base.fault_tolerance != cfg.fault_tolerance:
+        problems.append(
+            f"controller '{cfg.name}': fault_tolerance '{cfg.fault_tolerance}' differs from '{name}' "
+            f"('{base.fault_tolerance}')"
+        )
+    if problems:
+        raise ConfigError(problems)
+    return base
 
 
 def build_lpv_controller(cfg, turbine, scenario) -> ControllerSpec:
-    """Kernel spec for an LPV controller config: loads (or synthesises) results/controllers/NAME.h5."""
+    """Kernel spec for an LPV controller config: loads (or synthesises) results/controllers/NAME.h5.
+
+    With ``synthesis_of: BASE`` the synthesised controller of BASE is used
+    (``results/controllers/BASE.h5``, BASE's cache key) with ``cfg.runtime``.
+    For the AFTC the fault estimator is always packed and the scenario's
+    ``diagnosis_error`` (if any) is applied to the scheduled theta_f.
+    """
     from wtftc.cache import ensure_controller, load_controller
     from wtftc.control.factory import initial_mean_wind, surface_for
     from wtftc.lpv.verify import verify_file
 
-    res = ensure_controller(cfg, turbine, verify_fn=lambda p: verify_file(p))
+    synth = synthesis_config(cfg)
+    res = ensure_controller(synth, turbine, verify_fn=lambda p: verify_file(p))
     ctrl = load_controller(res.path)
     rt = cfg.runtime
-    if cfg.fault_tolerance == "passive":  # PFTC: no fault information reaches the controller (issue 6)
+    active = cfg.fault_tolerance != "passive"
+    if not active:  # PFTC: no fault information reaches the controller (issue 6)
         rt = rt.model_copy(update={"fault_source": "fault_free"})
-    wp = fp = None
+    wp = fp = dp = None
     v0 = initial_mean_wind(scenario)
     if rt.wind_source == "estimator":
         from wtftc.control.wind_estimator import wind_estimator_params
 
         wp = wind_estimator_params(turbine, surface_for(turbine), v_range=ctrl.parameters[0].range)
-    if rt.fault_source == "estimator":
+    if active:  # the estimator runs whatever the source (docs/diagnosis.md)
         from wtftc.control.fault_estimator import fault_estimator_params
 
         fp = fault_estimator_params(turbine.pitch, turbine.measurement.sample_time, rt.fault_estimator,
                                     pitch_std_deg=turbine.measurement.pitch_std_deg)
+    err = getattr(scenario, "diagnosis_error", None)
+    if active and err is not None and err.kind != "none":
+        from wtftc.control.diagnosis_errors import diagnosis_error_params
+
+        dp = diagnosis_error_params(err, turbine.pitch, turbine.measurement.sample_time)
     p = turbine.pitch
     params, n = lpv_params(
         ctrl, wind_source=rt.wind_source, fault_source=rt.fault_source, discretization=rt.discretization,
-        beta_limits=(p.min_angle, p.max_angle), wind_params=wp, fault_params=fp,
+        beta_limits=(p.min_angle, p.max_angle), wind_params=wp, fault_params=fp, diagnosis_params=dp,
         offset_time_constant=float(getattr(rt, "offset_time_constant_s", 30.0)),
     )
-    parts = [np.zeros(n), [np.interp(v0, ctrl.trajectory["v"], ctrl.trajectory["beta"]), v0]]
-    off = n + 2
+    f0 = ctrl.parameters[1].range[1]  # fault-free omega_n,0^2 until the first sample
+    parts = [np.zeros(n), [np.interp(v0, ctrl.trajectory["v"], ctrl.trajectory["beta"]), v0, f0]]
+    off = n + 3
     if wp is not None:
         from wtftc.control.wind_estimator import wind_estimator_state0
 
@@ -351,9 +413,18 @@ def build_lpv_controller(cfg, turbine, scenario) -> ControllerSpec:
         fs = fault_estimator_state0(fp)
         params[24], params[25] = off, fs.size
         parts.append(fs)
+        off += fs.size
+    if dp is not None:
+        from wtftc.control.diagnosis_errors import diagnosis_error_state0
+
+        ds = diagnosis_error_state0(dp)
+        params[34], params[35] = off, ds.size
+        parts.append(ds)
+        off += ds.size
     state0 = np.concatenate([np.asarray(x, float) for x in parts])
     return ControllerSpec(
         name=cfg.name, kind=KIND_LPV, params=params, state0=state0,
-        info={"type": "lpv", "gamma": ctrl.gamma, "file": str(res.path), "wind_source": rt.wind_source,
-              "fault_source": rt.fault_source, "discretization": rt.discretization},
+        info={"type": "lpv", "gamma": ctrl.gamma, "file": str(res.path), "synthesis_of": synth.name,
+              "wind_source": rt.wind_source, "fault_source": rt.fault_source, "discretization": rt.discretization,
+              "diagnosis_error": "none" if dp is None else err.kind, "theta_f_index": n + 2},
     )
