@@ -9,6 +9,7 @@ measured in one run.
 from __future__ import annotations
 
 import time
+import warnings
 
 
 def _one(cfg, tb, surf, solver):
@@ -48,7 +49,35 @@ def run() -> list[dict]:
                      f"{info.compile_time:.2f} s, solver {info.solve_time:.2f} s, iters {info.iterations}; "
                      f"{info.n_scalar_variables} scalar vars; {built.n_lmi} LMIs of sizes {sizes}; target <= 15 s"),
         })
-    return rows
+    return rows + pftc_rows()
+
+
+def pftc_rows() -> list[dict]:
+    """One benchmark row: the PFTC two-step wall time, with the compile/solve split in the note."""
+    from wtftc.config import load_controller, load_turbine
+    from wtftc.lpv.design import model_from_config, settings_from_config
+    from wtftc.lpv.pftc import passive_plant, passive_settings_from_config, synthesize_pftc
+    from wtftc.lpv.synthesis import LyapunovStructure
+    from wtftc.turbine.aero import load_surface
+
+    cfg = load_controller("pftc")
+    turbine = load_turbine("sloth2010")
+    model = model_from_config(cfg, turbine, load_surface(turbine.aerodynamics))
+    plant = passive_plant(model.plant, 1)
+    passive = passive_settings_from_config(cfg).__class__(
+        **{**passive_settings_from_config(cfg).__dict__, "refine_iterations": 0}
+    )
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = synthesize_pftc(plant, LyapunovStructure(cfg.lyapunov.X, cfg.lyapunov.Y), settings_from_config(cfg),
+                              passive, delta_nominal=1.0)
+    wall = time.perf_counter() - t0
+    steps = ", ".join(f"{s.kind} {s.status}" for s in res.steps)
+    note = (f"gamma_n {res.gamma_n:.4f} (lower bound {res.gamma_lower:.4f}, gamma_f {res.gamma_f:g}, step1 {res.passive.step1}, init {res.passive.init}); compile {res.compile_time:.1f} s, "
+            f"solver {res.solve_time:.1f} s; {steps}; target <= 30 s")
+    return [{"what": "PFTC two-step synthesis (pftc config, AFTC spec)", "n": 1, "median_s": wall, "ratio": wall / 30.0,
+             "note": note}]
 
 
 if __name__ == "__main__":  # pragma: no cover

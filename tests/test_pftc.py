@@ -319,3 +319,49 @@ def test_turbine_pftc_two_step_is_between_its_bounds():
     assert r.has_solution, r.message
     assert r.gamma_lower <= r.gamma_n < cfg.passive.gamma_f
     assert r.gamma_at(-1.0) == pytest.approx(cfg.passive.gamma_f)
+
+
+def test_relaxation_is_a_lower_bound_and_a_start_for_step_2(plant, design):
+    """The relaxation (X*A^Delta*Y free) bounds the BMI from below, above (20)/(21); its Y starts step 2."""
+    from wtftc.lpv.pftc import _gamma_rule, solve_relaxation
+
+    rule = _gamma_rule(0.0, 1.0, PassiveSettings(gamma_f=GAMMA_F))
+    rel = solve_relaxation(plant, STRUCT, SETTINGS, gamma=rule)
+    assert rel.has_solution, rel.status
+    assert max(design.gamma_lower_X, design.gamma_lower_Y) <= rel.gamma * (1 + 1e-4)
+    assert rel.gamma <= design.gamma_n * (1 + 1e-4)  # a BMI solution is feasible for the relaxation
+    # X, Y, B^, C^, D^ of the relaxation have no Delta part (only the measured theta's coefficients)
+    assert rel.values["Y"].shape == (plant.n_theta, plant.n, plant.n)
+    r = synthesize_pftc(plant, STRUCT, SETTINGS, PassiveSettings(gamma_f=GAMMA_F, init="Y", step1="relaxation"))
+    assert r.has_solution, r.message
+    assert r.gamma_lower_relaxation == pytest.approx(rel.gamma, rel=1e-3)
+    assert r.gamma_lower <= r.gamma_n * (1 + 1e-6)
+    ths, rates = corners(plant)
+    v = r.values
+    for th in ths:
+        for rd in rates:
+            for d in (0.0, 1.0):
+                assert max_eig(np_19a(plant, v, th, rd, (d,), r.gamma_at(d))) < 1e-7 * max(1.0, np.abs(v["X0"]).max())
+
+
+def test_pftc_spec_equals_aftc_spec():
+    """Paper: the same performance specification for AFTC and PFTC (a direct comparison)."""
+    from wtftc.config import load_controller
+
+    a, p = load_controller("aftc"), load_controller("pftc")
+    assert p.fault_tolerance == "passive" and a.fault_tolerance == "active"
+    for key in ("weights", "scheduling", "lyapunov", "solver", "scaling"):
+        assert getattr(a, key) == getattr(p, key), key
+    assert a.runtime.wind_source == p.runtime.wind_source
+
+
+def test_passive_config_keys_reach_the_settings():
+    from wtftc.config import load_controller
+    from wtftc.lpv.pftc import passive_settings_from_config
+
+    cfg = load_controller("pftc")
+    cfg = cfg.model_copy(update={"passive": cfg.passive.model_copy(
+        update={"centre": False, "centre_slack": 0.5, "centre_bound": 50.0, "refine_tol": 0.01})})
+    s = passive_settings_from_config(cfg)
+    assert (s.centre, s.centre_slack, s.centre_bound, s.refine_tol) == (False, 0.5, 50.0, 0.01)
+    assert s.step1 == cfg.passive.step1

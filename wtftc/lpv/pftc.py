@@ -30,6 +30,10 @@ Step 2: fix X (or Y) to the step-1 value and solve (19a)-(19c), which is then
 an LMI problem (:func:`wtftc.lpv.synthesis.build_problem` with ``fixed_X`` or
 ``fixed_Y``). Its gamma_n is an *upper bound* on the BMI's optimum.
 
+Step 1 from the relaxation (``step1="relaxation"``): replace X*A^Delta*Y by a
+free matrix H; convex, a lower bound on the BMI (H = X*A^Delta*Y is feasible),
+with Delta-independent X, Y, B^, C^, D^ (:func:`solve_relaxation`).
+
 Refinement (``refine_iterations > 0``): fix Y from the last solution and solve
 (19) for X and the rest; fix the new X, solve for Y and the rest; and so on.
 The previous solution is feasible for the next problem, so gamma_n is
