@@ -408,11 +408,24 @@ def table(
     """Rebuild the study's normalised table (paper Table I) from stored results; print it.
 
     Writes table1.md and table1.csv into the study's results folder. STUDY may also be
-    a results folder holding a metrics.csv.
+    a results folder holding a metrics.csv. A study with diagnosis errors (``diagnosis``)
+    writes diagnosis_table.md and diagnosis_table.csv instead (one row per scenario).
     """
+    from wtftc.diagnosis_report import (
+        build_diagnosis_table,
+        diagnosis_labels,
+        write_diagnosis_table,
+    )
     from wtftc.report import build_table1, load_metrics, study_location, write_table1
 
     loc = study_location(study)
+    labels = diagnosis_labels(study)
+    if labels is not None:  # a study with diagnosis errors gets one row per scenario (issue 7)
+        dtab = build_diagnosis_table(load_metrics(loc.path), labels, normalize=loc.normalize)
+        md, csv = write_diagnosis_table(dtab, loc.path)
+        typer.echo(dtab.markdown(), nl=False)
+        _err(f"wtftc: wrote {md} and {csv}")
+        return
     tab = build_table1(load_metrics(loc.path), normalize=loc.normalize, secondary=loc.secondary)
     md, csv = write_table1(tab, loc.path)
     typer.echo(tab.markdown(), nl=False)
