@@ -76,3 +76,14 @@ def test_cli_table_writes_the_diagnosis_table(tmp_path):
     assert r.exit_code == 0, r.output
     assert "pftc (2.00 x)" in r.output
     assert (out / "diagnosis_table.md").exists() and (out / "diagnosis_table.csv").exists()
+
+
+def test_labels_from_a_results_folder(tmp_path):
+    """A results folder: the scenarios come from resolved_config.yaml, where every field is dumped."""
+    import yaml
+
+    st = load_study("diagnosis")
+    dumped = {k: sc.model_dump(mode="json") for k, sc in st.scenarios.items()}
+    (tmp_path / "resolved_config.yaml").write_text(yaml.safe_dump({"study": "diagnosis", "scenarios": dumped}))
+    assert diagnosis_labels(tmp_path) == diagnosis_labels("diagnosis")
+    assert diagnosis_labels(tmp_path / "nothing_here") is None

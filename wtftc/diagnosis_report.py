@@ -71,7 +71,7 @@ def diagnosis_labels(study: str | Path) -> dict[str, str] | None:
         import yaml
 
         raw = yaml.safe_load(f.read_text()) or {}
-        scen = {k: Scenario.model_validate(v) for k, v in (raw.get("scenarios") or {}).items()}
+        scen = {k: Scenario.model_validate(_undump(v)) for k, v in (raw.get("scenarios") or {}).items()}
     else:
         from wtftc.config import load_study
 
@@ -79,6 +79,19 @@ def diagnosis_labels(study: str | Path) -> dict[str, str] | None:
     if not any(sc.diagnosis_error is not None and sc.diagnosis_error.kind != "none" for sc in scen.values()):
         return None
     return {name: describe_error(sc) for name, sc in scen.items()}
+
+
+def _undump(sc: dict) -> dict:
+    """A dumped scenario (every field written) back to one the validators accept: the
+    diagnosis error keeps only the fields that differ from their defaults."""
+    from wtftc.params import DiagnosisError
+
+    e = sc.get("diagnosis_error")
+    if isinstance(e, dict):
+        f = DiagnosisError.model_fields
+        e = {k: v for k, v in e.items() if k == "kind" or (k in f and v is not None and v != f[k].default)}
+        sc = {**sc, "diagnosis_error": e}
+    return sc
 
 
 @dataclass
