@@ -86,4 +86,5 @@ def test_labels_from_a_results_folder(tmp_path):
     dumped = {k: sc.model_dump(mode="json") for k, sc in st.scenarios.items()}
     (tmp_path / "resolved_config.yaml").write_text(yaml.safe_dump({"study": "diagnosis", "scenarios": dumped}))
     assert diagnosis_labels(tmp_path) == diagnosis_labels("diagnosis")
-    assert diagnosis_labels(tmp_path / "nothing_here") is None
+    (tmp_path / "bare").mkdir()
+    assert diagnosis_labels(tmp_path / "bare") is None  # no resolved_config.yaml: Table I layout
