@@ -91,8 +91,14 @@ def _handled(fn):
             code = _report(exc)
             raise typer.Exit(code) from None
         except KeyboardInterrupt:
-            _err("wtftc: interrupted")
-            raise typer.Exit(130) from None
+            # Everything finished is already on disk (atomic per-case files, metrics.csv).
+            # Exit at once: CPython's atexit hook joins the process pool's manager thread
+            # without a timeout, and after the workers are killed that join can hang
+            # (seen once in CI under load: the process outlived SIGINT by > 120 s).
+            _err("wtftc: interrupted; finished cases are saved, re-run the same command to resume")
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(130)
 
     return wrapper
 
