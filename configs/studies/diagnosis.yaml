@@ -6,7 +6,7 @@ name: diagnosis
 description: "Issue 7: AFTC, PFTC and PI under diagnosis errors (bias, delay, stuck, false alarm) and the incipient fault"
 turbine: sloth2010
 controllers: [aftc, aftc_oracle, pftc, reference]   # aftc_oracle: same synthesis, true theta_f (the error is then applied to the truth)
-scenarios: [nominal7, fault15, incipient, diag_bias, diag_delay, diag_stuck, diag_false_alarm]
+scenarios: [nominal7, fault15, incipient, diag_step, diag_bias, diag_delay, diag_stuck, diag_false_alarm]   # diag_step: diag_delay without the error
 seeds: 1
 root_seed: 2010                    # same as table1
 duration: 5000.0                   # [s], paper Sec. IV
