@@ -63,6 +63,7 @@ import math
 import numba as nb
 import numpy as np
 
+from wtftc.control._nb import interp
 from wtftc.control.diagnosis_errors import apply_diagnosis_error
 from wtftc.control.fault_estimator import fault_estimator_step
 from wtftc.control.wind_estimator import wind_estimator_step
@@ -84,24 +85,6 @@ __all__ = ["lpv_step", "lpv_params", "build_lpv_controller", "synthesis_config"]
 
 _H = 36
 _NY = 3
-
-
-@nb.njit(cache=True)
-def _interp(x, xp, fp):
-    n = xp.shape[0]
-    if x <= xp[0]:
-        return fp[0]
-    if x >= xp[n - 1]:
-        return fp[n - 1]
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xp[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    w = (x - xp[lo]) / (xp[lo + 1] - xp[lo])
-    return fp[lo] + w * (fp[lo + 1] - fp[lo])
 
 
 @nb.njit(cache=True)
@@ -223,7 +206,7 @@ def lpv_step(t, y, state, params, u):
         state[n + 1] += (h / (tau + h)) * (v - state[n + 1])
     elif tau == 0.0:
         state[n + 1] = v
-    b_op = _interp(state[n + 1], tv, tb)
+    b_op = interp(state[n + 1], tv, tb)
     ys = np.empty(_NY)
     ys[0] = (y[Y_OMEGA_G] - params[4]) / params[13]
     ys[1] = (y[Y_OMEGA_R] - params[5]) / params[14]

@@ -41,23 +41,10 @@ import math
 import numba as nb
 import numpy as np
 
+from wtftc.control._nb import interp
 from wtftc.sim.interface import KIND_PI, U_T_G, Y_OMEGA_G, Y_TS, ControllerSpec
 
 __all__ = ["pi_step", "reference_pi", "gain_schedule", "reference_pi_from_config"]
-
-
-@nb.njit(cache=True)
-def _interp(x, xp, fp):
-    n = xp.shape[0]
-    if x <= xp[0]:
-        return fp[0]
-    if x >= xp[n - 1]:
-        return fp[n - 1]
-    for i in range(n - 1):
-        if x <= xp[i + 1]:
-            w = (x - xp[i]) / (xp[i + 1] - xp[i])
-            return fp[i] + w * (fp[i + 1] - fp[i])
-    return fp[n - 1]
 
 
 @nb.njit(cache=True)
@@ -71,7 +58,7 @@ def pi_step(t, y, state, params, u):
     ts = y[Y_TS]
     if params[6] > 0.5:
         n = int(params[7])
-        f = _interp(state[0], params[8 : 8 + n], params[8 + n : 8 + 2 * n])
+        f = interp(state[0], params[8 : 8 + n], params[8 + n : 8 + 2 * n])
         kp = kp * f
         ki = ki * f
     e = y[Y_OMEGA_G] - w_nom  # generator speed error [rad/s]
