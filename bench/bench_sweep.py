@@ -54,18 +54,14 @@ def _timed(out: Path, n_cases: int, duration: float, jobs: int) -> tuple[float, 
     return time.perf_counter() - t0, summary.ran, summary.rows
 
 
-def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=20, help="cases per run (rounded up to a multiple of 4)")
-    ap.add_argument("--duration", type=float, default=5000.0, help="simulated time per case [s]")
-    ap.add_argument("--table1", action="store_true", help="also time the table1 pipeline from a warm cache")
-    args = ap.parse_args(argv)
-    res: dict = {"duration_s": args.duration}
+def measure(n_cases: int = 40, duration: float = 5000.0) -> dict:
+    """Throughput at -j1 and -j2 on the same cases, measured side by side [s, cases/min]."""
+    res: dict = {"duration_s": duration}
     with tempfile.TemporaryDirectory() as d:
         # warm the numba cache in this process first (not part of either timing)
         _timed(Path(d) / "warm", 4, 1.0, 1)
-        t1, n1, r1 = _timed(Path(d) / "j1", args.cases, args.duration, 1)
-        t2, n2, r2 = _timed(Path(d) / "j2", args.cases, args.duration, 2)
+        t1, n1, r1 = _timed(Path(d) / "j1", n_cases, duration, 1)
+        t2, n2, r2 = _timed(Path(d) / "j2", n_cases, duration, 2)
     keys = ("case_id", "ise_omega_g", "ise_beta_dot", "pitch_travel")
     same = [{k: r[k] for k in keys} for r in r1] == [{k: r[k] for k in keys} for r in r2]
     res.update(
@@ -78,17 +74,61 @@ def main(argv: list[str] | None = None) -> dict:
         bit_identical=same,
         mean_kernel_time_s=round(sum(r["kernel_time"] for r in r1) / n1, 3),
     )
-    if args.table1:
-        exe = Path(sys.executable).with_name("wtftc")
+    return res
+
+
+def table1_warm_seconds() -> float:
+    """Wall time of the table1 pipeline (simulate, table, fig5) into a fresh folder [s].
+
+    Warm cache: the controllers are synthesised and the JIT is compiled; every
+    case is simulated anew. Runs ``wtftc`` as a user would, at the default -j.
+    """
+    import yaml
+
+    from wtftc.config import resolve
+
+    exe = Path(sys.executable).with_name("wtftc")
+    with tempfile.TemporaryDirectory() as d:
+        cfg = yaml.safe_load(Path(resolve("study", "table1")).read_text())
+        cfg["output_dir"] = str(Path(d) / "table1")
+        study = Path(d) / "table1.yaml"
+        study.write_text(yaml.safe_dump(cfg))
+        subprocess.run([str(exe), "synthesize", "--controller", "all"], capture_output=True, check=True)
         t0 = time.perf_counter()
-        for cmd in (["simulate", "--study", "table1"], ["table", "--study", "table1"],
-                    ["plot", "fig5", "--study", "table1"], ["plot", "sweep", "--study", "table1"]):
+        for cmd in (["simulate", "--study", str(study)], ["table", "--study", str(study)],
+                    ["plot", "fig5", "--study", str(study)]):
             r = subprocess.run([str(exe), *cmd], capture_output=True, text=True)
             if r.returncode != 0:
-                res["table1_error"] = f"{' '.join(cmd)}: {r.stderr.strip().splitlines()[-1:]}"
-                break
-        else:
-            res["table1_warm_seconds"] = round(time.perf_counter() - t0, 2)
+                raise RuntimeError(f"wtftc {' '.join(cmd)} failed: {r.stderr.strip()[-300:]}")
+        return time.perf_counter() - t0
+
+
+def run() -> list[dict]:
+    """Rows for ``make bench`` (bench/run.py)."""
+    m = measure()
+    n = m["cases"]
+    rows = [
+        {"what": f"sweep -j1, {n} x {m['duration_s']:.0f} s PI cases", "n": 1, "median_s": m["j1_seconds"],
+         "ratio": 1.0, "note": f"{m['j1_cases_per_min']} cases/min; mean kernel {m['mean_kernel_time_s']} s"},
+        {"what": f"sweep -j2, same {n} cases", "n": 1, "median_s": m["j2_seconds"], "ratio": m["speedup"],
+         "note": f"{m['j2_cases_per_min']} cases/min; speed-up {m['speedup']}x; bit-identical: {m['bit_identical']}; "
+                 f"100 cases at -j2 ~ {100 * m['j2_seconds'] / n:.0f} s"},
+    ]
+    t = table1_warm_seconds()
+    rows.append({"what": "table1 pipeline, warm cache (simulate + table + fig5)", "n": 1, "median_s": round(t, 2),
+                 "ratio": None, "note": "6 cases x 5000 s, default -j; target < 120 s"})
+    return rows
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=40, help="cases per run (rounded up to a multiple of 4)")
+    ap.add_argument("--duration", type=float, default=5000.0, help="simulated time per case [s]")
+    ap.add_argument("--table1", action="store_true", help="also time the table1 pipeline from a warm cache")
+    args = ap.parse_args(argv)
+    res = measure(args.cases, args.duration)
+    if args.table1:
+        res["table1_warm_seconds"] = round(table1_warm_seconds(), 2)
     print(json.dumps(res, indent=1))
     return res
 
