@@ -19,6 +19,7 @@ import enum
 import functools
 import os
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -26,6 +27,10 @@ import click
 import typer
 
 from wtftc.errors import ConfigError, NotYetImplemented, WtftcError
+
+# cvxpy warns "Solution may be inaccurate" for status optimal_inaccurate; the CLI shows
+# that status as data in the synthesis/verify tables, so the line-numbered warning is noise.
+warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
 
 app = typer.Typer(
     name="wtftc",
