@@ -238,23 +238,20 @@ def config_list() -> None:
 # --------------------------------------------------------------------------- synthesis (issues 5, 6)
 
 
-class SynthTarget(enum.StrEnum):
-    aftc = "aftc"
-    pftc = "pftc"
-    all = "all"
-
-
 @app.command()
 @_handled
 def synthesize(
-    controller: Annotated[SynthTarget, typer.Option(help="Which LPV controller(s) to synthesise.")] = SynthTarget.all,
+    controller: Annotated[
+        str,
+        typer.Option(help="LPV controller name(s), comma-separated (aftc, pftc, your own), or 'all': "
+                          "every LPV controller config on the search path."),
+    ] = "all",
     force: Annotated[bool, typer.Option(help="Re-solve even if a cached controller matches.")] = False,
 ) -> None:
     """Synthesise the LPV controllers (LMIs) into results/controllers/."""
-    from wtftc.lpv.cli_support import synthesize_targets
+    from wtftc.lpv.cli_support import synthesis_names, synthesize_targets
 
-    names = ["aftc", "pftc"] if controller == SynthTarget.all else [controller.value]
-    for line in synthesize_targets(names, force=force):
+    for line in synthesize_targets(synthesis_names(controller), force=force):
         typer.echo(line)
 
 

@@ -40,6 +40,46 @@ def verify_lines(path: Path, n_grid: int = 15) -> tuple[bool, list[str]]:
     return report["passed"], _report_lines(report)
 
 
+def synthesis_names(spec: str) -> list[str]:
+    """Names of the controllers to synthesise from ``--controller``.
+
+    ``all``: every LPV controller config on the search path that owns its
+    synthesis (``synthesis_of`` aliases share their target's). Otherwise a
+    comma-separated list of names or paths; an alias stands for its target.
+    Unknown or non-LPV names raise :class:`wtftc.errors.ConfigError` (listing
+    the valid names).
+    """
+    from wtftc.config import LPVControllerConfig, available, load_controller
+    from wtftc.control.lpv_runtime import synthesis_config
+    from wtftc.errors import ConfigError
+
+    if spec.strip() == "all":
+        out = []
+        for name in available("controller"):
+            cfg = load_controller(name)
+            if isinstance(cfg, LPVControllerConfig) and cfg.synthesis_of is None:
+                out.append(name)
+        return out
+    names = [n.strip() for n in spec.split(",") if n.strip()]
+    if not names:
+        raise ConfigError(["--controller: give controller names or 'all'"])
+    out, problems = [], []
+    for name in names:
+        cfg = load_controller(name)
+        if not isinstance(cfg, LPVControllerConfig):
+            lpv = [n for n in available("controller")
+                   if isinstance(load_controller(n), LPVControllerConfig)]
+            problems.append(f"--controller: '{name}' is a {cfg.type} controller, not an LPV controller "
+                            f"(expected one of: {', '.join(lpv)}, all)")
+            continue
+        base = synthesis_config(cfg).name if cfg.synthesis_of else name
+        if base not in out:
+            out.append(base)
+    if problems:
+        raise ConfigError(problems)
+    return out
+
+
 def synthesize_targets(names: list[str], *, force: bool = False, root: Path | None = None) -> Iterator[str]:
     """Synthesise (or reuse) each named controller; yields progress lines."""
     from wtftc.cache import ensure_controller
