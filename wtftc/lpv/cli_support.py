@@ -92,6 +92,8 @@ def synthesize_targets(names: list[str], *, force: bool = False, root: Path | No
         if getattr(cfg, "type", None) != "lpv":
             yield f"{name}: not an LPV controller (type {cfg.type}); skipped"
             continue
+        yield (f"{name}: checking the cache; a fresh synthesis with verification takes "
+               "about half a minute")
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             res = ensure_controller(cfg, turbine, root=root, force=force,
