@@ -4,11 +4,12 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: help install test test-all check lint bench table1 synthesize clean
+.PHONY: help install test test-fast check lint bench table1 synthesize clean
 
 help:
 	@echo "make table1   install (if needed) and reproduce Table I end to end"
-	@echo "make test     install (if needed) and run the test suite (what CI runs)"
+	@echo "make test     install (if needed) and run the whole test suite (what CI runs, ~6 min)"
+	@echo "make test-fast  the same without the tests marked slow (~3 min)"
 	@echo "make check    ruff + tests"
 	@echo "make bench    benchmarks: kernel speed, synthesis time, sweep throughput"
 
@@ -25,10 +26,11 @@ lint: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check wtftc tests bench
-	$(BIN)/python -m pytest -q -m "not slow"
-
-test-all: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+test-fast: $(STAMP)
+	$(BIN)/ruff check wtftc tests bench
+	$(BIN)/python -m pytest -q -m "not slow"
 
 check: test
 
