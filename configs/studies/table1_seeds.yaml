@@ -1,0 +1,15 @@
+# Table I over five seeds (not in the paper, which shows one run per case).
+# Paper Table I: three controllers at 7 % and 15 % air, 5000 s each,
+# normalised to the AFTC at 7 % (brackets: to the AFTC at 15 %).
+name: table1_seeds
+description: "Table I over 5 seeds (mean +- 95 % CI): is AFTC vs PFTC more than seed noise?"
+turbine: sloth2010
+controllers: [aftc, pftc, reference]
+scenarios: [nominal7, fault15]
+seeds: 5                           # five wind/noise realisations: 95 % CIs on every ratio
+root_seed: 2010                    # recorded with the results
+duration: 5000.0                   # [s], paper Sec. IV
+normalize: {controller: aftc, scenario: nominal7}
+secondary_normalize: {controller: aftc, scenario: fault15}
+decimation: 10                     # store 10 Hz of the 100 Hz run
+output_dir: results/table1_seeds
