@@ -21,12 +21,29 @@ from pathlib import Path
 _PKG = Path(__file__).resolve().parent
 
 
+def hash_sources(h, names, *, suffixes: tuple[str, ...] | None = None) -> None:
+    """Feed ``h`` (a hashlib object) with the package files named by ``names``.
+
+    Each name is a file or folder relative to the package; a folder means all
+    files below it, sorted. Each file adds its package-relative POSIX path and
+    its bytes; ``__pycache__`` is skipped, and with ``suffixes`` only files
+    with one of those suffixes count. The one mechanism behind the numba cache
+    folder, the controller cache key and the case records' model hash.
+    """
+    for name in names:
+        p = _PKG / name
+        files = sorted(p.rglob("*")) if p.is_dir() else [p]
+        for f in files:
+            if not f.is_file() or "__pycache__" in f.parts or (suffixes and f.suffix not in suffixes):
+                continue
+            h.update(f.relative_to(_PKG).as_posix().encode())
+            h.update(f.read_bytes())
+
+
 def source_hash() -> str:
     """SHA-256 (first 16 hex digits) of every ``.py`` file in the package [-]."""
     h = hashlib.sha256()
-    for p in sorted(_PKG.rglob("*.py")):
-        h.update(p.relative_to(_PKG).as_posix().encode())
-        h.update(p.read_bytes())
+    hash_sources(h, ["."], suffixes=(".py",))
     return h.hexdigest()[:16]
 
 

@@ -65,16 +65,10 @@ class CacheError(Exception):
 def code_version() -> str:
     """SHA-256 (16 hex) of the package version and the sources that shape a controller."""
     import wtftc
+    from wtftc._jit import hash_sources
 
-    root = Path(wtftc.__file__).parent
     h = hashlib.sha256(wtftc.__version__.encode())
-    for name in _SOURCES:
-        p = root / name
-        files = sorted(p.rglob("*")) if p.is_dir() else [p]
-        for f in files:
-            if f.is_file() and f.suffix in (".py", ".npz", ".csv") and "__pycache__" not in f.parts:
-                h.update(str(f.relative_to(root)).encode())
-                h.update(f.read_bytes())
+    hash_sources(h, _SOURCES, suffixes=(".py", ".npz", ".csv"))
     return h.hexdigest()[:16]
 
 

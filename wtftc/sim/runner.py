@@ -155,15 +155,10 @@ def model_code_hash() -> str:
     (:data:`MODEL_SOURCES`); not the CLI, the configs loader, the sweep
     machinery or the report, so editing those does not invalidate results.
     """
-    root = Path(__file__).resolve().parents[1]
+    from wtftc._jit import hash_sources
+
     h = hashlib.sha256()
-    for rel in MODEL_SOURCES:
-        p = root / rel
-        files = sorted(q for q in p.rglob("*") if q.is_file() and "__pycache__" not in q.parts) if p.is_dir() else [p]
-        for q in files:
-            if q.exists():
-                h.update(q.relative_to(root).as_posix().encode())
-                h.update(q.read_bytes())
+    hash_sources(h, MODEL_SOURCES)
     return h.hexdigest()[:16]
 
 
