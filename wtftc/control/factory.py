@@ -17,29 +17,23 @@ Dispatch is on ``cfg.type`` through :data:`BUILDERS`:
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from wtftc.errors import ConfigError, WtftcError
-from wtftc.params import Aerodynamics, Scenario, Turbine
+from wtftc.params import Scenario, Turbine
 from wtftc.sim.interface import ControllerSpec
 
 __all__ = ["build_controller", "initial_mean_wind", "surface_for", "BUILDERS"]
 
 
-@functools.lru_cache(maxsize=8)
-def _surface_cached(aero: Aerodynamics):
+def surface_for(turbine: Turbine):
+    """The Cp surface of ``turbine`` (``load_surface`` loads each model once per process)."""
     from wtftc.turbine.aero import load_surface
 
-    return load_surface(aero)
-
-
-def surface_for(turbine: Turbine):
-    """The Cp surface of ``turbine`` (loaded once per process and aerodynamics)."""
-    return _surface_cached(turbine.aerodynamics)
+    return load_surface(turbine.aerodynamics)
 
 
 def initial_mean_wind(scenario: Scenario) -> float:
