@@ -229,13 +229,20 @@ class SynthesisSettings:
     multiconvexity : {"relaxed", "strict", "none"}
         How (19c) is imposed; see the module docstring.
     conditioning_resolve : bool
-        After the gamma-optimal solve, re-solve with gamma <= (1 + conditioning_slack)*gamma*
+        After the gamma-optimal solve, re-solve with gamma = (1 + conditioning_slack)*gamma*
         to improve cond(I - X*Y); see :func:`synthesize`.
     conditioning_slack : float
-        delta in (1 + delta)*gamma* [-].
-    conditioning_alpha : float
-        alpha in [[X, alpha*I], [alpha*I, Y]] >= 0 during the re-solve, which keeps
-        the eigenvalues of X*Y at or above alpha^2, i.e. I - X*Y away from singular.
+        delta in (1 + delta)*gamma*, the gamma back-off of the re-solve [-].
+    conditioning_norm_bound : float
+        R_c in X, Y <= R_c*I during the re-solve [-] (scaled coordinates).
+    conditioning_trace_weight : float
+        c in the re-solve's objective, maximise t - c*(tr X0 + tr Y0)/n [-]: keeps X
+        and Y from growing to R_c only to gain t (their spread enters cond(I - X*Y)).
+    pole_radius : float or None
+        r [rad/s] of the closed-loop pole disk |s + q| < r (:func:`lmi_pole_disk`);
+        None: no pole region.
+    pole_centre : float
+        q [rad/s], the disk's centre is -q.
     """
 
     solver: str = "clarabel"
@@ -244,8 +251,11 @@ class SynthesisSettings:
     margin: float = 1e-6
     multiconvexity: str = "relaxed"
     conditioning_resolve: bool = True
-    conditioning_slack: float = 0.02
-    conditioning_alpha: float = 1.0
+    conditioning_slack: float = 0.03
+    conditioning_norm_bound: float = 1e3
+    conditioning_trace_weight: float = 1e-3
+    pole_radius: float | None = None
+    pole_centre: float = 0.0
 
     def __post_init__(self) -> None:
         if self.solver not in ("clarabel", "cvxopt"):
@@ -378,6 +388,48 @@ def make_variables(
 # --------------------------------------------------------------------------- LMIs
 
 
+def transformed_closed_loop(
+    plant: AffinePlant,
+    V: SynthesisVariables,
+    theta: Sequence[float],
+    delta: Sequence[float],
+    Ah_delta: Sequence | None = None,
+):
+    """The closed loop in the change of variables: the blocks of A_ (Scherer et al. 1997).
+
+    With P = [[X, I], [I, Y]] (the matrix of (19b)) and::
+
+        A_ = [[X*A + B^*C2,          A^ + X*A^Delta*Y],
+              [A + B2*D^*C2,         A*Y + B2*C^     ]]
+
+    (A = A(theta, Delta)), A_ + A_' is the upper-left 2x2 block of (19a) without
+    the rate terms, and the eigenvalues of P^-1*A_ are those of the frozen closed
+    loop. For the PFTC the controller is built on Delta = 0, so at Delta != 0 the
+    block A^ gets the bilinear X*A^Delta*Y (or, in the convex relaxation,
+    free matrices ``Ah_delta``).
+
+    Returns
+    -------
+    (blocks, mats)
+        ``blocks`` = the four blocks (a11, a12, a21, a22) of A_; ``mats`` =
+        (A, B1, B2, C1, C2, D11, D12, D21, X, Y, A^, B^, C^, D^) at the point.
+    """
+    A, B1, B2, C1, C2, D11, D12, D21 = plant.matrices(theta, delta if len(delta) else ())
+    A_lin_delta = sum((d * Aj for d, Aj in zip(delta, plant.A_delta, strict=True)), np.zeros_like(plant.A0))
+    X = V.Xt(theta)
+    Y = V.Yt(theta)
+    Ah, Bh, Ch, Dh = V.hat(theta)
+    a12 = Ah
+    if Ah_delta is not None:
+        for d, Hj in zip(delta, Ah_delta, strict=True):
+            if d != 0.0:
+                a12 = a12 + d * Hj  # relaxation of the PFTC's bilinear term
+    elif np.any(A_lin_delta):
+        a12 = a12 + X @ A_lin_delta @ Y  # PFTC only
+    blocks = (X @ A + Bh @ C2, a12, A + B2 @ Dh @ C2, A @ Y + B2 @ Ch)
+    return blocks, (A, B1, B2, C1, C2, D11, D12, D21, X, Y, Ah, Bh, Ch, Dh)
+
+
 def lmi_19a(
     plant: AffinePlant,
     V: SynthesisVariables,
@@ -406,27 +458,18 @@ def lmi_19a(
         phi31 = (X*B1 + B^*D21)'        phi32 = (B1 + B2*D^*D21)'
         phi41 = C1 + D12*D^*C2          phi42 = C1*Y + D12*C^
         phi43 = D11 + D12*D^*D21
+
+    The first two block rows and columns are He(A_) + diag(X_dot, -Y_dot) with
+    A_ of :func:`transformed_closed_loop` (the same blocks as the pole region).
     """
-    A, B1, B2, C1, C2, D11, D12, D21 = plant.matrices(theta, delta if len(delta) else ())
-    A_lin_delta = sum((d * Aj for d, Aj in zip(delta, plant.A_delta, strict=True)), np.zeros_like(plant.A0))
-    X = V.Xt(theta)
-    Y = V.Yt(theta)
+    (a11, a12, a21, a22), mats = transformed_closed_loop(plant, V, theta, delta, Ah_delta)
+    A, B1, B2, C1, C2, D11, D12, D21, X, Y, Ah, Bh, Ch, Dh = mats
     Xd = V.Xdot(theta_dot)
     Yd = V.Ydot(theta_dot)
-    Ah, Bh, Ch, Dh = V.hat(theta)
     nw, nz = plant.nw, plant.nz
-
-    t11 = X @ A + Bh @ C2
-    phi11 = Xd + t11 + t11.T  # (19a)
-    phi21 = Ah.T + A + B2 @ Dh @ C2  # (19a)
-    if Ah_delta is not None:
-        for d, Hj in zip(delta, Ah_delta, strict=True):
-            if d != 0.0:
-                phi21 = phi21 + d * Hj.T  # relaxation of the PFTC's bilinear term
-    elif np.any(A_lin_delta):
-        phi21 = phi21 + Y @ A_lin_delta.T @ X  # (19a), PFTC only
-    t22 = A @ Y + B2 @ Ch
-    phi22 = -Yd + t22 + t22.T  # (19a)
+    phi11 = Xd + a11 + a11.T  # (19a)
+    phi21 = a12.T + a21  # (19a): A^' + Y*(A^Delta)'*X + A + B2*D^*C2
+    phi22 = -Yd + a22 + a22.T  # (19a)
     phi31 = (X @ B1 + Bh @ D21).T  # (19a)
     phi32 = (B1 + B2 @ Dh @ D21).T
     phi41 = C1 + D12 @ Dh @ C2
@@ -443,6 +486,39 @@ def lmi_19a(
         ]
     )  # (19a)
     return F
+
+
+def lmi_pole_disk(
+    plant: AffinePlant,
+    V: SynthesisVariables,
+    theta: Sequence[float],
+    delta: Sequence[float],
+    radius: float,
+    centre: float = 0.0,
+    Ah_delta: Sequence | None = None,
+) -> cp.Expression:
+    """Closed-loop poles in the disk |s + q| < r: the matrix below must be < 0.
+
+    The LMI region of Chilali & Gahinet (1996) for the disk of centre -q and
+    radius r, written in the change of variables of (19) (Scherer, Gahinet &
+    Chilali 1997), with P and A_ of :func:`transformed_closed_loop`::
+
+        [ -r*P          q*P + A_ ]
+        [ q*P + A_'     -r*P     ]  < 0
+
+    (built divided by r, which leaves the set unchanged and scales it like P).
+    It is quadratic in theta through A(theta)*Y(theta), like (19a), and is
+    imposed at the vertices with the same multi-convexity treatment.
+    ``radius`` and ``centre`` are in [rad/s] (the time scale of the plant).
+    """
+    (a11, a12, a21, a22), mats = transformed_closed_loop(plant, V, theta, delta, Ah_delta)
+    X, Y = mats[8], mats[9]
+    eye = np.eye(plant.n)
+    P = cp.bmat([[X, eye], [eye, Y]])  # (19b)
+    A_ = cp.bmat([[a11, a12], [a21, a22]])
+    # the disk LMI divided by r (same set, entries of the size of P's instead of r times them)
+    c = centre / radius
+    return cp.bmat([[-P, c * P + A_ / radius], [c * P + A_.T / radius, -P]])  # pole disk
 
 
 def lmi_19b(V: SynthesisVariables, theta: Sequence[float], n: int, alpha: float = 1.0) -> cp.Expression:
@@ -484,6 +560,76 @@ def vertices(box: Sequence[tuple[float, float]]) -> list[tuple[float, ...]]:
     return list(itertools.product(*[sorted(set(b)) for b in box]))
 
 
+def _support(expr, seed: int = 0) -> np.ndarray:
+    """Indices of the rows (= columns) where a symmetric affine expression can be non-zero.
+
+    Found by evaluating it twice at random values of its variables (an affine
+    map that is zero at two random points in general position is zero): the
+    theta_i^2 coefficient of (19a) lives only on the phi22 rows when X, B1, C1
+    do not depend on theta, so its relaxation matrix can be that small.
+    """
+    rng = np.random.default_rng(seed)
+    vs = expr.variables()
+    saved = [v.value for v in vs]
+    nz = np.zeros(expr.shape[0], dtype=bool)
+    for _ in range(2):
+        for v in vs:
+            r = rng.standard_normal(v.shape)
+            v.value = r + r.T if v.attributes.get("symmetric") else r
+        M = np.asarray(expr.value, dtype=float)
+        nz |= np.any(M != 0.0, axis=1) | np.any(M != 0.0, axis=0)
+    for v, old in zip(vs, saved, strict=True):
+        v.value = old
+    return np.flatnonzero(nz)
+
+
+def _box_lmis(fn, plant: AffinePlant, mode: str, rate_vertices, margin: float, zero_rate):
+    """Constraints for ``fn(theta, theta_dot) <= -margin*I`` on the whole theta box.
+
+    ``fn`` is quadratic in theta (like (19a) and the pole disk). With
+    ``mode="strict"`` its theta_i^2 coefficient F_ii must be positive
+    semidefinite, (19c); with ``"relaxed"`` matrices M_i >= 0 with
+    F_ii + M_i >= 0 tighten the vertex LMIs by w_i*M_i, w_i = (hi - lo)^2/4
+    (module docstring); M_i lives on the support of F_ii only (:func:`_support`).
+    ``"none"``: vertices only. Returns (constraints, LMI sizes).
+    """
+    cons, sizes = [], []
+    F0 = fn(tuple(0.0 for _ in plant.theta_box), zero_rate)
+    size = F0.shape[0]
+    k = plant.n_theta
+    lifts = []
+    if mode != "none":
+        for i in range(k):
+            ep = [0.0] * k
+            em = [0.0] * k
+            ep[i] = 1.0
+            em[i] = -1.0
+            Fii = _sym(0.5 * (fn(ep, zero_rate) + fn(em, zero_rate)) - F0)  # (19c): theta_i^2 coefficient
+            S = _support(Fii)
+            if S.size == 0:
+                continue
+            E = np.eye(size)[S]
+            Fs = E @ Fii @ E.T
+            if mode == "strict":
+                cons.append(Fs >> 0)  # (19c)
+                sizes.append(S.size)
+            else:
+                Mi = cp.Variable((S.size, S.size), symmetric=True, name=f"M{i + 1}")
+                cons += [Mi >> 0, Fs + Mi >> 0]  # relaxed (19c)
+                sizes += [S.size, S.size]
+                w = (plant.theta_box[i][1] - plant.theta_box[i][0]) ** 2 / 4.0
+                lifts.append(w * (E.T @ Mi @ E))
+    eye = np.eye(size)
+    for tv in vertices(plant.theta_box):
+        for rv in rate_vertices:
+            F = _sym(fn(tv, rv))
+            for L in lifts:
+                F = F + L
+            cons.append(F << -margin * eye)
+            sizes.append(size)
+    return cons, sizes
+
+
 # --------------------------------------------------------------------------- problem
 
 
@@ -496,6 +642,8 @@ class BuiltProblem:
     gamma: Any
     lmi_sizes: list[int]
     n_lmi: int
+    t: Any = None  # the conditioning re-solve's t in [[X, t*I], [t*I, Y]] >= 0
+    objective: str = "gamma"
 
 
 def build_problem(
@@ -521,8 +669,14 @@ def build_problem(
         gamma to use at that Delta vertex from the scalar variable ``g`` (the PFTC's
         reliable design).
     objective : {"gamma", "conditioning"}
-        ``conditioning``: minimise the common bound rho on X and Y at every vertex,
-        with ``gamma <= gamma_max`` and (19b) with ``alpha``.
+        ``conditioning``: with gamma fixed (pass the backed-off value as ``gamma``),
+        maximise t - c*(tr X0 + tr Y0)/n with [[X, t*I], [t*I, Y]] >= m*I at every
+        vertex and X, Y <= R_c*I (``settings.conditioning_norm_bound``,
+        ``conditioning_trace_weight``). t > 1 keeps the
+        eigenvalues of X*Y at or above t^2, so I - X*Y stays away from singular
+        and (24) from its fast, near-singular reconstruction.
+    alpha : float
+        The off-diagonal of (19b) when not re-solving (1 in the paper).
     relax_delta : bool
         PFTC relaxation: replace X*A^Delta_j*Y by free matrices (see :func:`lmi_19a`); the
         problem is then convex with X, Y, B^, C^, D^ independent of Delta.
@@ -541,69 +695,79 @@ def build_problem(
     th_vertices = vertices(plant.theta_box)
     rate_vertices = vertices(plant.theta_rate)
     d_vertices = vertices(plant.delta_box) if plant.n_delta else [()]
-    size_19a = 2 * n + plant.nw + plant.nz
-    weights = [(hi - lo) ** 2 / 4.0 for lo, hi in plant.theta_box]
 
-    # multi-convexity (19c)
-    relax = {}
-    if settings.multiconvexity != "none":
-        for dv in d_vertices:
-            for i in range(plant.n_theta):
-                Fii = _sym(theta_squared_coefficient(plant, V, i, dv, Ahd))
-                if settings.multiconvexity == "strict":
-                    cons.append(Fii >> 0)  # (19c)
-                else:
-                    Mi = cp.Variable((size_19a, size_19a), symmetric=True, name=f"M{i + 1}")
-                    cons += [Mi >> 0, Fii + Mi >> 0]  # relaxed (19c)
-                    relax[(dv, i)] = Mi
-                sizes += [size_19a] * (1 if settings.multiconvexity == "strict" else 2)
+    zero_rate = tuple(0.0 for _ in plant.theta_rate)
 
-    eye_a = np.eye(size_19a)
+    def f19a(dv, gv):
+        return lambda tv, rv: lmi_19a(plant, V, tv, rv, dv, gv, Ahd)
+
     for dv in d_vertices:
         gv = gamma(dv, g) if callable(gamma) else g
-        for tv in th_vertices:
-            for rv in rate_vertices:
-                F = _sym(lmi_19a(plant, V, tv, rv, dv, gv, Ahd))
-                for i in range(plant.n_theta):
-                    if (dv, i) in relax:
-                        F = F + weights[i] * relax[(dv, i)]
-                cons.append(F << -m * eye_a)  # (19a)
-                sizes.append(size_19a)
+        c, sz = _box_lmis(f19a(dv, gv), plant, settings.multiconvexity, rate_vertices, m, zero_rate)  # (19a), (19c)
+        cons += c
+        sizes += sz
+    if settings.pole_radius is not None:
+        for dv in d_vertices:
+            def disk(tv, rv, dv=dv):
+                return lmi_pole_disk(plant, V, tv, dv, settings.pole_radius, settings.pole_centre, Ahd)
+            c, sz = _box_lmis(disk, plant, settings.multiconvexity, [zero_rate], m, zero_rate)  # pole disk
+            cons += c
+            sizes += sz
     eye2 = np.eye(2 * n)
-    rho = cp.Variable(name="rho") if objective == "conditioning" else R
+    conditioning = objective == "conditioning"
+    t = cp.Variable(name="t") if conditioning else alpha
+    R_xy = settings.conditioning_norm_bound if conditioning else R
     for tv in th_vertices:
-        cons.append(_sym(lmi_19b(V, tv, n, alpha)) >> m * eye2)  # (19b)
+        cons.append(_sym(lmi_19b(V, tv, n, t)) >> m * eye2)  # (19b); t > 1 in the re-solve
         sizes.append(2 * n)
         X = V.Xt(tv)
         Y = V.Yt(tv)
         if isinstance(X, cp.Expression):
-            cons.append(X << rho * np.eye(n))
+            cons.append(X << R_xy * np.eye(n))
             sizes.append(n)
         if isinstance(Y, cp.Expression):
-            cons.append(Y << rho * np.eye(n))
+            cons.append(Y << R_xy * np.eye(n))
             sizes.append(n)
     if isinstance(g, cp.Variable):
         cons.append(g >= 0)
         if gamma_max is not None:
             cons.append(g <= gamma_max)
-    if objective == "conditioning":
-        cons.append(rho <= R)
-        prob = cp.Problem(cp.Minimize(rho), cons)
+    if conditioning:
+        cons.append(t <= np.sqrt(R_xy))  # eig(X*Y) >= t^2 with X, Y <= R*I implies t <= R; this is not active
+        size = sum(np.trace(np.asarray(c)) if not isinstance(c, cp.Expression) else cp.trace(c)
+                   for c in (V.X0, V.Y0))
+        prob = cp.Problem(cp.Maximize(t - settings.conditioning_trace_weight * size / n), cons)
     elif isinstance(g, cp.Variable):
         prob = cp.Problem(cp.Minimize(g), cons)
     else:
         prob = cp.Problem(cp.Minimize(0), cons)
-    return BuiltProblem(prob, V, g, sizes, len(sizes))
+    built_t = t if conditioning else None
+    return BuiltProblem(prob, V, g, sizes, len(sizes), built_t, objective)
 
 
 # --------------------------------------------------------------------------- solve
 
 
-def _solver_args(settings: SynthesisSettings) -> tuple[str, dict]:
+#: Optimality-gap tolerance of the conditioning re-solve. Its objective (t, see
+#: :func:`build_problem`) is a heuristic that is not certified: only feasibility
+#: matters, and the feasibility tolerances stay at the solver's defaults (1e-8).
+#: Clarabel stalls at a relative gap of ~4e-6 on this problem (no strictly
+#: complementary solution), which it reports as "almost solved"; five digits of t
+#: are more than the heuristic needs.
+CONDITIONING_GAP_TOL = 1e-5
+
+
+def _solver_args(settings: SynthesisSettings, objective: str = "gamma") -> tuple[str, dict]:
     opts = dict(settings.solver_options)
     if settings.solver == "clarabel":
         opts.setdefault("equilibrate_enable", False)
+        if objective == "conditioning":
+            opts.setdefault("tol_gap_abs", CONDITIONING_GAP_TOL)
+            opts.setdefault("tol_gap_rel", CONDITIONING_GAP_TOL)
         return cp.CLARABEL, opts
+    if objective == "conditioning":
+        opts.setdefault("abstol", CONDITIONING_GAP_TOL)
+        opts.setdefault("reltol", CONDITIONING_GAP_TOL)
     return cp.CVXOPT, opts
 
 
@@ -623,7 +787,7 @@ class SolveInfo:
 
 def solve_problem(built: BuiltProblem, settings: SynthesisSettings) -> SolveInfo:
     """Solve, never raise on a solver failure: the status is returned as data."""
-    solver, opts = _solver_args(settings)
+    solver, opts = _solver_args(settings, built.objective)
     prob = built.problem
     nvar = int(sum(v.size for v in prob.variables()))
     t0 = time.perf_counter()
@@ -664,6 +828,7 @@ class SynthesisResult:
     cond_IXY: float = float("nan")
     cond_IXY_before: float = float("nan")
     conditioning_used: bool = False
+    conditioning_t: float = float("nan")
     needs_theta_dot: bool = False
 
     @property
@@ -707,11 +872,12 @@ def synthesize(
 ) -> SynthesisResult:
     """Minimise gamma subject to Theorem 2 at all vertices; optionally re-solve for conditioning.
 
-    The conditioning re-solve keeps gamma <= (1 + delta)*gamma*, imposes
-    [[X, alpha*I], [alpha*I, Y]] >= m*I (eigenvalues of X*Y >= alpha^2, so
-    I - X*Y is far from singular) and minimises the bound rho on X and Y. It is
-    kept only when it reaches ``optimal`` and lowers cond(I - X*Y); otherwise
-    the first solution is returned unchanged.
+    The conditioning re-solve fixes gamma at (1 + delta)*gamma* (the back-off),
+    bounds X, Y <= R_c*I and maximises t in [[X, t*I], [t*I, Y]] >= m*I
+    (eigenvalues of X*Y >= t^2, so I - X*Y is far from singular). Its solution
+    replaces the first when it has one and lowers cond(I - X*Y); the returned
+    ``status`` is then the re-solve's, and ``gamma`` the backed-off bound it
+    certifies. Otherwise the first solution is returned unchanged.
 
     Returns
     -------
@@ -738,20 +904,22 @@ def synthesize(
     )
     lyap_free = fixed_X is None or fixed_Y is None
     if settings.conditioning_resolve and lyap_free:
-        g_max = (1.0 + settings.conditioning_slack) * g_opt
+        g_back = (1.0 + settings.conditioning_slack) * g_opt
+        gamma2 = (lambda dv, _g: gamma(dv, g_back)) if callable(gamma) else g_back
         built2 = build_problem(
-            plant, structure, settings, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y,
-            objective="conditioning", alpha=settings.conditioning_alpha, gamma_max=g_max,
+            plant, structure, settings, gamma=gamma2, fixed_X=fixed_X, fixed_Y=fixed_Y, objective="conditioning",
         )
         info2 = solve_problem(built2, settings)
         solves.append(info2)
-        if info2.status == "optimal":
+        if info2.status in ("optimal", "optimal_inaccurate"):
             vals2 = _values(built2.variables, plant)
             c2 = cond_I_minus_XY(vals2, plant)
             if c2 < c0:
                 result.values = vals2
-                result.gamma = float(built2.gamma.value)
+                result.status = info2.status
+                result.gamma = g_back
                 result.cond_IXY = c2
                 result.conditioning_used = True
+                result.conditioning_t = float(built2.t.value)
                 result.lmi_sizes = built2.lmi_sizes
     return result
