@@ -13,16 +13,15 @@ import warnings
 
 
 def _one(cfg, tb, surf, solver):
-    from wtftc.lpv.design import model_from_config, settings_from_config
-    from wtftc.lpv.synthesis import LyapunovStructure, build_problem, solve_problem
+    from wtftc.lpv.design import model_from_config
+    from wtftc.lpv.synthesis import build_problem, solve_problem
 
     t0 = time.perf_counter()
     model = model_from_config(cfg, tb, surf)
     t_model = time.perf_counter() - t0
-    st = settings_from_config(cfg)
-    st = type(st)(**{**st.__dict__, "solver": solver, "conditioning_resolve": False})
+    st = cfg.solver.model_copy(update={"name": solver, "conditioning_resolve": False})
     t0 = time.perf_counter()
-    built = build_problem(model.plant, LyapunovStructure(cfg.lyapunov.X, cfg.lyapunov.Y), st)
+    built = build_problem(model.plant, cfg.lyapunov, st)
     t_build = time.perf_counter() - t0
     info = solve_problem(built, st)
     return t_model, t_build, info, built
@@ -55,23 +54,19 @@ def run() -> list[dict]:
 def pftc_rows() -> list[dict]:
     """One benchmark row: the PFTC two-step wall time, with the compile/solve split in the note."""
     from wtftc.config import load_controller, load_turbine
-    from wtftc.lpv.design import model_from_config, settings_from_config
-    from wtftc.lpv.pftc import passive_plant, passive_settings_from_config, synthesize_pftc
-    from wtftc.lpv.synthesis import LyapunovStructure
+    from wtftc.lpv.design import model_from_config
+    from wtftc.lpv.pftc import passive_plant, synthesize_pftc
     from wtftc.turbine.aero import load_surface
 
     cfg = load_controller("pftc")
     turbine = load_turbine("sloth2010")
     model = model_from_config(cfg, turbine, load_surface(turbine.aerodynamics))
     plant = passive_plant(model.plant, 1)
-    passive = passive_settings_from_config(cfg).__class__(
-        **{**passive_settings_from_config(cfg).__dict__, "refine_iterations": 0}
-    )
+    passive = cfg.passive.model_copy(update={"refine_iterations": 0})
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = synthesize_pftc(plant, LyapunovStructure(cfg.lyapunov.X, cfg.lyapunov.Y), settings_from_config(cfg),
-                              passive, delta_nominal=1.0)
+        res = synthesize_pftc(plant, cfg.lyapunov, cfg.solver, passive, delta_nominal=1.0)
     wall = time.perf_counter() - t0
     steps = ", ".join(f"{s.kind} {s.status}" for s in res.steps)
     note = (f"gamma_n {res.gamma_n:.4f} (lower bound {res.gamma_lower:.4f}, gamma_f {res.gamma_f:g}, step1 {res.passive.step1}, init {res.passive.init}); compile {res.compile_time:.1f} s, "

@@ -304,6 +304,34 @@ def test_schema_rows_cover_every_leaf_and_docs_mention_them():
     assert not missing, f"docs/config.md lacks: {missing}"
 
 
+def test_docs_config_tables_match_the_schema_row_by_row():
+    """Each table row of docs/config.md is the generated one: type, default, bounds, description."""
+    doc = set((ROOT / "docs" / "config.md").read_text().splitlines())
+    models = [Turbine, Scenario, config.ReferenceControllerConfig, config.LPVControllerConfig, config.StudySpec]
+    stale = [row for m in models for row in config.schema_markdown(m).splitlines() if row not in doc]
+    assert not stale, "docs/config.md differs from the schema; expected these rows:\n" + "\n".join(stale)
+
+
+def test_removed_key_names_the_reason_not_a_look_alike(tmp_path):
+    """weights.noise_T_g was validated but never read (T_g is not in y): now an unknown key with the reason."""
+    path = tmp_path / "old_aftc.yaml"
+    path.write_text((ROOT / "configs" / "controllers" / "aftc.yaml").read_text().replace(
+        "weights:", "weights:\n  noise_T_g: 90.0", 1))
+    code, out, err = run("validate", str(path))
+    assert code == 2 and "Traceback" not in out + err
+    assert f"{path}:6: weights.noise_T_g: unknown key (removed: T_g is constant at full load" in err
+    assert "did you mean" not in err
+
+
+def test_passive_controller_with_a_fault_rate_is_rejected(tmp_path):
+    path = tmp_path / "pftc_rate.yaml"
+    path.write_text((ROOT / "configs" / "controllers" / "pftc.yaml").read_text().replace(
+        "fault_rate: [0.0, 0.0]", "fault_rate: [-1.0, 1.0]"))
+    code, _, err = run("validate", str(path))
+    assert code == 2
+    assert "scheduling.fault_rate: the PFTC's fault is an unmeasured, frozen parameter" in err
+
+
 def test_digest_changes_with_any_setting():
     a = config.load_controller("aftc")
     b = a.model_copy(update={"weights": a.weights.model_copy(update={"k_S": 0.2})})

@@ -307,15 +307,13 @@ def test_reliable_gamma_formulas():
 def test_turbine_pftc_two_step_is_between_its_bounds():
     """Shipped pftc config on the turbine model: the two-step gamma_n lies above the step-1 lower bound."""
     from wtftc.config import load_controller, load_turbine
-    from wtftc.lpv.design import model_from_config, settings_from_config
-    from wtftc.lpv.pftc import passive_settings_from_config
+    from wtftc.lpv.design import model_from_config
     from wtftc.turbine.aero import load_surface
 
     cfg = load_controller("pftc")
     tb = load_turbine("sloth2010")
     m = model_from_config(cfg, tb, load_surface(tb.aerodynamics))
-    r = synthesize_pftc(passive_plant(m.plant, 1), STRUCT, settings_from_config(cfg),
-                        passive_settings_from_config(cfg), delta_nominal=1.0)
+    r = synthesize_pftc(passive_plant(m.plant, 1), cfg.lyapunov, cfg.solver, cfg.passive, delta_nominal=1.0)
     assert r.has_solution, r.message
     assert r.gamma_lower <= r.gamma_n < cfg.passive.gamma_f
     assert r.gamma_at(-1.0) == pytest.approx(cfg.passive.gamma_f)
@@ -353,15 +351,3 @@ def test_pftc_spec_equals_aftc_spec():
     for key in ("weights", "scheduling", "lyapunov", "solver", "scaling"):
         assert getattr(a, key) == getattr(p, key), key
     assert a.runtime.wind_source == p.runtime.wind_source
-
-
-def test_passive_config_keys_reach_the_settings():
-    from wtftc.config import load_controller
-    from wtftc.lpv.pftc import passive_settings_from_config
-
-    cfg = load_controller("pftc")
-    cfg = cfg.model_copy(update={"passive": cfg.passive.model_copy(
-        update={"centre": False, "centre_slack": 0.5, "centre_bound": 50.0, "refine_tol": 0.01})})
-    s = passive_settings_from_config(cfg)
-    assert (s.centre, s.centre_slack, s.centre_bound, s.refine_tol) == (False, 0.5, 50.0, 0.01)
-    assert s.step1 == cfg.passive.step1

@@ -53,8 +53,8 @@ def riccati_gamma():
 def test_one_vertex_lmi_gamma_matches_riccati_gamma_iteration(solver):
     g_ref = riccati_gamma()
     plant = AffinePlant(A, B1, B2, C1, C2, np.zeros((2, 2)), D12, D21)
-    res = synthesize(plant, LyapunovStructure("constant", "constant"),
-                     SynthesisSettings(solver=solver, margin=1e-9, conditioning_resolve=False))
+    res = synthesize(plant, LyapunovStructure(X="constant", Y="constant"),
+                     SynthesisSettings(name=solver, margin=1e-9, conditioning_resolve=False))
     assert res.status == "optimal"
     # the Riccati bisection is exact to 1e-12; the SDP to its tolerance (~1e-7 relative)
     assert res.gamma == pytest.approx(g_ref, rel=1e-5)

@@ -162,8 +162,9 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
             a["gamma"] = res.gamma
             a["gamma_opt"] = res.gamma_opt
             a["status"] = res.status
-            a["solver"] = res.settings.solver
-            a["solver_options"] = json.dumps(res.settings.solver_options)
+            a["solver"] = res.settings.name
+            a["solver_options"] = json.dumps(res.settings.options)
+            a["solver_settings"] = json.dumps(res.settings.model_dump(mode="json"))
             a["versions"] = json.dumps(_versions())
             a["lyapunov_X"] = res.structure.X
             a["lyapunov_Y"] = res.structure.Y
@@ -230,7 +231,7 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
             t.attrs["T_g"] = model.operating["T_g"]
             m = f.create_group("model")
             m.attrs["fit"] = json.dumps(model.fit)
-            m.attrs["weights"] = json.dumps(model.weights.__dict__)
+            m.attrs["weights"] = json.dumps(model.weights.model_dump(mode="json"))
             f.attrs["content_sha256"] = _digest(f)
         os.chmod(tmp, 0o644)  # mkstemp creates 0600
         os.replace(tmp, path)

@@ -1,9 +1,11 @@
 """Configuration schema and loaders: turbines, scenarios, controllers, studies.
 
 One place for each setting. The plant, wind and scenario models live in
-:mod:`wtftc.params` (reused here, never duplicated); this module adds the
-controller and study models, the YAML loaders and the checks that need more
-than one field (unit slips, wind ranges, cross references).
+:mod:`wtftc.params` and the LPV design blocks (weights, scheduling, lyapunov,
+solver, scaling, passive) in :mod:`wtftc.lpv.settings`, which the model and
+the synthesis consume directly (reused here, never duplicated); this module
+adds the controller and study models, the YAML loaders and the checks that
+need more than one field (unit slips, wind ranges, cross references).
 
 Names resolve against ``configs/{turbine,scenarios,controllers,studies}/NAME.yaml``
 on the search path: every folder in ``$WTFTC_CONFIG_DIR`` (``os.pathsep``
@@ -36,10 +38,18 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, BeforeValidator, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from wtftc.control.fault_estimator_settings import FaultEstimatorSettings
 from wtftc.errors import ConfigError
+from wtftc.lpv.settings import (
+    LPVLyapunov,
+    LPVPassive,
+    LPVScaling,
+    LPVScheduling,
+    LPVSolver,
+    LPVWeights,
+)
 from wtftc.params import Frozen, Scenario, Turbine
 from wtftc.yamlio import LineDict, load_yaml, origin_of
 
@@ -72,6 +82,7 @@ __all__ = [
     "show_config",
     "digest",
     "schema_rows",
+    "schema_markdown",
 ]
 
 # Wind speeds the aerodynamic surface is trusted at [m/s]. Conservative: the
@@ -87,14 +98,6 @@ KINDS: dict[str, str] = {
     "study": "studies",
 }
 _REPO_CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-
-
-def _pair(v: Any) -> Any:
-    """YAML gives lists; ranges are stored as tuples."""
-    return tuple(v) if isinstance(v, list) else v
-
-
-Pair = Annotated[tuple[float, float], BeforeValidator(_pair)]
 
 
 # --------------------------------------------------------------------------- controllers
@@ -113,75 +116,6 @@ class ReferenceControllerConfig(Frozen):
     )
 
 
-class LPVWeights(Frozen):
-    """Performance and noise weights, paper Fig. 4 and (25)-(27)."""
-
-    k_S: float = Field(0.1, gt=0, description="W_S = k_S/(s + eps_S) gain [-] on omega_g,e; NOTES 3 trial value")
-    eps_S: float = Field(0.01, gt=0, le=1.0, description="W_S pole eps_S [rad/s] (replaces the paper's integrator); NOTES 3")
-    k_M: float = Field(0.5, gt=0, description="W_M = k_M s/(s/(10 omega_3p)+1) gain [-] on beta_ref; NOTES 3 trial value")
-    omega_3p: float | None = Field(
-        None, gt=0, description="3P frequency omega_3P [rad/s]; None: 3 * omega_r,nom from the turbine (paper (26))"
-    )
-    disturbance_gain_m_s: float = Field(1.0, gt=0, description="W_D static gain [m/s] on the wind disturbance; NOTES 4 trial")
-    noise_omega_g: float = Field(0.5, gt=0, description="W_N on measured omega_g [rad/s]; NOTES 4 trial value")
-    noise_omega_r: float = Field(0.025, gt=0, description="W_N on measured omega_r [rad/s]; our choice: sensor std, paper II-E")
-    noise_beta_deg: float = Field(0.2, gt=0, description="W_N on measured pitch [deg]; our choice: sensor std, paper II-E")
-    noise_T_g: float = Field(90.0, gt=0, description="W_N on measured T_g [N m]; our choice: sensor std, paper II-E")
-
-
-class LPVScheduling(Frozen):
-    """Scheduling-parameter box and rate box, paper Sec. III-A."""
-
-    wind_range_m_s: Pair = Field((18.0, 25.0), description="theta_op = v range [m/s], paper IV (full load)")
-    wind_rate_m_s2: Pair = Field((-2.0, 2.0), description="dv/dt bounds [m/s^2]; NOTES 2")
-    fault_range: Pair = Field(
-        (5.73**2, 11.11**2), description="theta_f = omega_n^2 range [rad^2/s^2], paper II-F (omega_n,ha^2, omega_n,0^2)"
-    )
-    fault_rate: Pair = Field((0.0, 0.0), description="d theta_f/dt bounds [rad^2/s^3]; paper: 0 (slow fault)")
-
-    @model_validator(mode="after")
-    def _check(self) -> LPVScheduling:
-        problems = []
-        for key in ("wind_range_m_s", "fault_range"):
-            lo, hi = getattr(self, key)
-            if not lo < hi:
-                problems.append(f"{key} must be increasing (got [{lo}, {hi}])")
-        for key in ("wind_rate_m_s2", "fault_rate"):
-            lo, hi = getattr(self, key)
-            if not lo <= 0.0 <= hi:
-                problems.append(f"{key} must contain 0 (got [{lo}, {hi}]; expected lower <= 0 <= upper)")
-        if problems:
-            raise ValueError("; ".join(problems))
-        return self
-
-
-class LPVLyapunov(Frozen):
-    """Parameter dependence of the Lyapunov matrices, paper Theorem 2."""
-
-    X: Literal["constant", "affine"] = Field("constant", description="X(theta); paper: constant works best")
-    Y: Literal["constant", "affine"] = Field("affine", description="Y(theta); paper: affine")
-
-
-class LPVSolver(Frozen):
-    """SDP solver settings (cvxpy)."""
-
-    name: Literal["clarabel", "cvxopt"] = Field("clarabel", description="cvxpy solver")
-    options: dict[str, Any] = Field(default_factory=dict, description="passed to the solver as keyword arguments")
-    norm_bound: float = Field(1e6, gt=0, description="bound on ||X||, ||Y|| [-] (scaled); NOTES 4")
-    conditioning_resolve: bool = Field(True, description="re-solve to improve cond(I - X Y); NOTES 4")
-
-
-class LPVScaling(Frozen):
-    """Per-unit state scaling before synthesis (typical deviations), NOTES 4."""
-
-    omega_r: float = Field(0.01, gt=0, description="rotor speed scale [rad/s]")
-    omega_g: float = Field(1.0, gt=0, description="generator speed scale [rad/s]")
-    theta_delta: float = Field(4e-5, gt=0, description="drive-train torsion scale [rad]")
-    beta_deg: float = Field(1.0, gt=0, description="pitch scale [deg]")
-    beta_dot_deg_s: float = Field(5.0, gt=0, description="pitch rate scale [deg/s]")
-    weight_states: float = Field(1.0, gt=0, description="weight-filter state scale [-]")
-
-
 class LPVRuntime(Frozen):
     """How the controller runs in the loop."""
 
@@ -196,24 +130,6 @@ class LPVRuntime(Frozen):
     fault_estimator: FaultEstimatorSettings = Field(
         FaultEstimatorSettings(), description="fault diagnosis settings (issue 7, docs/diagnosis.md)"
     )
-
-
-class LPVPassive(Frozen):
-    """PFTC (reliable control) settings, paper Sec. III-D."""
-
-    gamma_f: float = Field(1.0, gt=0, description="performance bound at the faulty vertex [-], paper: 1")
-    init: Literal["X", "Y"] = Field("X", description="which Lyapunov matrix the two-step method fixes first, paper (20)")
-    refine_iterations: int = Field(0, ge=0, le=100, description="extra alternating (X, Y) iterations; 0: paper's method")
-    robust: bool = Field(False, description="design for the fault as unmeasured Delta over the whole range")
-    step1: Literal["necessary", "relaxation"] = Field(
-        "necessary", description="step-1 matrix from the necessary condition (20)/(21) (paper) or the convex "
-        "relaxation of (19) (X*A^Delta*Y free); docs/pftc.md"
-    )
-    centre: bool = Field(True, description="step1 necessary: take the max-margin point of (20)/(21) at "
-                         "(1 + centre_slack)*gamma_lower instead of the gamma-optimal one; false: paper literally")
-    centre_slack: float = Field(0.3, gt=0, le=10, description="kappa in (1 + kappa)*gamma_lower for centring [-]")
-    centre_bound: float = Field(1e3, gt=0, le=1e8, description="R_c in t*I <= X <= R_c*I during centring [-] (scaled)")
-    refine_tol: float = Field(1e-3, gt=0, lt=1, description="stop refining when gamma_n improves by less than this [-]")
 
 
 class LPVControllerConfig(Frozen):
@@ -472,6 +388,9 @@ def _format(err: dict[str, Any], model: type[BaseModel], data: Any, prefix: tupl
         parent = _model_at(model, loc[:-1])
         valid = sorted(parent.model_fields) if parent is not None else []
         name = str(loc[-1])
+        removed = getattr(parent, "removed_keys", {}) if parent is not None else {}
+        if name in removed:
+            return f"{where}: {key}: unknown key ({removed[name]}; expected one of: {', '.join(valid)})"
         close = difflib.get_close_matches(name, valid, n=1, cutoff=0.5)
         if not close:
             close = [v for v in valid if v.lower() == name.lower()]
@@ -737,6 +656,12 @@ def _controller_checks(c: Any, data: Any, prefix: tuple[Any, ...], fb: str) -> l
         w, k = at("scheduling", "wind_range_m_s", i)
         if (msg := _check_wind(v, w, k)) is not None:
             out.append(msg)
+    if c.fault_tolerance == "passive" and sch.fault_rate != (0.0, 0.0):
+        w, k = at("scheduling", "fault_rate")
+        out.append(
+            f"{w}: {k}: the PFTC's fault is an unmeasured, frozen parameter (paper (9b)) "
+            f"(got [{sch.fault_rate[0]:g}, {sch.fault_rate[1]:g}]; expected [0, 0] with fault_tolerance: passive)"
+        )
     hi = sch.fault_range[1]
     if hi < 15.0:
         w, k = at("scheduling", "fault_range")
@@ -1104,3 +1029,21 @@ def schema_rows(
         typ = typ.replace("wtftc.params.", "").replace("wtftc.config.", "")
         rows.append((key, typ, default, ", ".join(bounds), f.description or ""))
     return rows
+
+
+def schema_markdown(model: type[BaseModel]) -> str:
+    """The rows of ``docs/config.md``'s table for ``model``, one line per leaf of :func:`schema_rows`.
+
+    ``tests/test_config.py`` requires every line to appear verbatim in the
+    docs; regenerate a table with
+    ``python -c "from wtftc import config; print(config.schema_markdown(config.LPVControllerConfig))"``.
+    """
+
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")
+
+    lines = []
+    for key, typ, default, bounds, desc in schema_rows(model):
+        typ = typ.replace(" | ", " or ")
+        lines.append(f"| `{key}` | {cell(typ)} | `{cell(default)}` | {cell(bounds)} | {cell(desc)} |")
+    return "\n".join(lines)

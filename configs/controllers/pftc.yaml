@@ -13,7 +13,6 @@ weights:                           # paper Fig. 4, (25)-(27); values: design NOT
   noise_omega_g: 0.016             # [rad/s]; the sensor std (paper II-E), NOTES 3
   noise_omega_r: 0.025             # [rad/s]
   noise_beta_deg: 0.2              # [deg]
-  noise_T_g: 90.0                  # [N m]
 scheduling:                        # paper Sec. III-A
   wind_range_m_s: [18.0, 25.0]     # [m/s]
   wind_rate_m_s2: [-2.0, 2.0]      # [m/s^2]

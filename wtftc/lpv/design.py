@@ -10,10 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from wtftc.errors import WtftcError
-from wtftc.lpv.model import LPVModel, ModelScaling, Weights, build_lpv_model
-from wtftc.lpv.synthesis import LyapunovStructure, SynthesisResult, SynthesisSettings, synthesize
+from wtftc.lpv.model import LPVModel, build_lpv_model
+from wtftc.lpv.synthesis import SynthesisResult, synthesize
 
-__all__ = ["Design", "SynthesisFailed", "model_from_config", "settings_from_config", "design_controller"]
+__all__ = ["Design", "SynthesisFailed", "model_from_config", "design_controller"]
 
 
 class SynthesisFailed(WtftcError):
@@ -32,37 +32,9 @@ class Design:
 
 
 def model_from_config(cfg, turbine, surface) -> LPVModel:
-    """The LPV model for an :class:`wtftc.config.LPVControllerConfig`."""
-    w = cfg.weights
-    sc = cfg.scaling
-    sch = cfg.scheduling
-    weights = Weights(
-        k_S=w.k_S, eps_S=w.eps_S, k_M=w.k_M, omega_3p=w.omega_3p,
-        disturbance_gain_m_s=w.disturbance_gain_m_s, noise_omega_g=w.noise_omega_g,
-        noise_omega_r=w.noise_omega_r, noise_beta_deg=w.noise_beta_deg,
-    )
-    scaling = ModelScaling(
-        omega_r=sc.omega_r, omega_g=sc.omega_g, theta_delta=sc.theta_delta, beta_deg=sc.beta_deg,
-        beta_dot_deg_s=sc.beta_dot_deg_s, weight_states=sc.weight_states,
-    )
-    return build_lpv_model(
-        turbine, surface, weights, scaling,
-        wind_range=tuple(sch.wind_range_m_s), wind_rate=tuple(sch.wind_rate_m_s2),
-        fault_range=tuple(sch.fault_range), fault_rate=tuple(sch.fault_rate),
-    )
-
-
-def settings_from_config(cfg) -> SynthesisSettings:
-    """Solver settings from the config's ``solver`` block."""
-    s = cfg.solver
-    extra = {}
-    for key in ("margin", "multiconvexity", "conditioning_slack", "conditioning_alpha"):
-        if hasattr(s, key):
-            extra[key] = getattr(s, key)
-    return SynthesisSettings(
-        solver=s.name, solver_options=dict(s.options), norm_bound=s.norm_bound,
-        conditioning_resolve=s.conditioning_resolve, **extra,
-    )
+    """The LPV model for an :class:`wtftc.config.LPVControllerConfig`: its own
+    ``weights``, ``scaling`` and ``scheduling`` blocks reach the model unchanged."""
+    return build_lpv_model(turbine, surface, cfg.weights, cfg.scaling, cfg.scheduling)
 
 
 def design_controller(cfg, turbine, surface) -> Design:
@@ -79,8 +51,7 @@ def design_controller(cfg, turbine, surface) -> Design:
 
         return design_pftc(cfg, turbine, surface)
     model = model_from_config(cfg, turbine, surface)
-    structure = LyapunovStructure(cfg.lyapunov.X, cfg.lyapunov.Y)
-    result = synthesize(model.plant, structure, settings_from_config(cfg))
+    result = synthesize(model.plant, cfg.lyapunov, cfg.solver)
     if not result.has_solution:
         s = result.solves[0]
         cause = {

@@ -64,15 +64,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wtftc.lpv.settings import LPVScaling, LPVScheduling, LPVWeights
 from wtftc.lpv.synthesis import AffinePlant
 from wtftc.params import Turbine
 from wtftc.turbine.operating_point import operating_point
 
 __all__ = [
     "LPVModel",
-    "Weights",
-    "ModelScaling",
     "build_lpv_model",
+    "state_scaling",
     "aero_fit",
     "pitch_damping_fit",
     "physical_matrices",
@@ -93,38 +93,13 @@ PARAM_NAMES = ("theta_op", "theta_f")
 PARAM_UNITS = ("m/s", "rad^2/s^2")
 
 
-@dataclass(frozen=True)
-class Weights:
-    """Weights of Fig. 4 in SI units (see :class:`wtftc.config.LPVWeights`)."""
-
-    k_S: float = 0.1
-    eps_S: float = 0.01
-    k_M: float = 0.5
-    omega_3p: float | None = None
-    disturbance_gain_m_s: float = 1.0
-    noise_omega_g: float = 0.5
-    noise_omega_r: float = 0.025
-    noise_beta_deg: float = 0.2
-
-
-@dataclass(frozen=True)
-class ModelScaling:
-    """Per-unit scaling (typical deviation of each state) [state units]."""
-
-    omega_r: float = 0.01
-    omega_g: float = 1.0
-    theta_delta: float = 4e-5
-    beta_deg: float = 1.0
-    beta_dot_deg_s: float = 5.0
-    weight_states: float = 1.0
-
-    def state_vector(self) -> np.ndarray:
-        """Diagonal of T (x = T*x_s), in :data:`STATE_NAMES` order."""
-        b = math.radians(self.beta_deg)
-        return np.array(
-            [self.omega_r, self.omega_g, self.theta_delta, b, math.radians(self.beta_dot_deg_s), b,
-             self.weight_states, self.weight_states, b]
-        )
+def state_scaling(scaling: LPVScaling) -> np.ndarray:
+    """Diagonal of T (x = T*x_s) in :data:`STATE_NAMES` order [state units], NOTES 4."""
+    b = math.radians(scaling.beta_deg)
+    return np.array(
+        [scaling.omega_r, scaling.omega_g, scaling.theta_delta, b, math.radians(scaling.beta_dot_deg_s), b,
+         scaling.weight_states, scaling.weight_states, b]
+    )
 
 
 @dataclass(frozen=True)
@@ -177,7 +152,7 @@ def pitch_damping_fit(turbine: Turbine, n: int = 101) -> AffineFit:
 
 def physical_matrices(
     turbine: Turbine,
-    weights: Weights,
+    weights: LPVWeights,
     a_w: float,
     a_b: float,
     a_v: float,
@@ -266,7 +241,7 @@ class LPVModel:
     T_y: np.ndarray
     fit: dict
     trajectory: dict
-    weights: Weights
+    weights: LPVWeights
     operating: dict = field(default_factory=dict)
 
     @property
@@ -298,21 +273,22 @@ class LPVModel:
 def build_lpv_model(
     turbine: Turbine,
     surface,
-    weights: Weights | None = None,
-    scaling: ModelScaling | None = None,
-    *,
-    wind_range=(18.0, 25.0),
-    wind_rate=(-2.0, 2.0),
-    fault_range=(5.73**2, 11.11**2),
-    fault_rate=(0.0, 0.0),
+    weights: LPVWeights | None = None,
+    scaling: LPVScaling | None = None,
+    scheduling: LPVScheduling | None = None,
 ) -> LPVModel:
     """Linearise, fit and assemble the affine generalised plant (11) with one state scaling.
 
+    ``weights``, ``scaling`` and ``scheduling`` are the config blocks of the
+    same names (:mod:`wtftc.lpv.settings`; defaults if None).
     The affine coefficients in the normalised parameters are exact for the
     fitted functions: with p = c + h*p_tilde, f(p) = (c0 + c1*c) + (c1*h)*p_tilde.
     """
-    weights = weights or Weights()
-    scaling = scaling or ModelScaling()
+    weights = weights or LPVWeights()
+    scaling = scaling or LPVScaling()
+    scheduling = scheduling or LPVScheduling()
+    wind_range, wind_rate = scheduling.wind_range_m_s, scheduling.wind_rate_m_s2
+    fault_range, fault_rate = scheduling.fault_range, scheduling.fault_rate
     fits, traj = aero_fit(turbine, surface, wind_range)
     dfit = pitch_damping_fit(turbine)
     (v_lo, v_hi), (f_lo, f_hi) = wind_range, fault_range
@@ -329,7 +305,7 @@ def build_lpv_model(
     P0 = mats(cv, cf)
     Pv = mats(cv + hv, cf)
     Pf = mats(cv, cf + hf)
-    T = scaling.state_vector()
+    T = state_scaling(scaling)
     T_u = np.array([math.radians(1.0)])
     T_y = np.array([1.0, 0.01, math.radians(1.0)])
     Td, Ti = np.diag(T), np.diag(1.0 / T)

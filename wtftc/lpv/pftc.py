@@ -82,6 +82,7 @@ from typing import Any, Literal
 import cvxpy as cp
 import numpy as np
 
+from wtftc.lpv.settings import LPVPassive
 from wtftc.lpv.synthesis import (
     AffinePlant,
     LyapunovStructure,
@@ -108,7 +109,6 @@ __all__ = [
     "solve_fixed",
     "solve_relaxation",
     "synthesize_pftc",
-    "passive_settings_from_config",
     "design_pftc",
 ]
 
@@ -118,59 +118,11 @@ Init = Literal["X", "Y"]
 # --------------------------------------------------------------------------- settings
 
 
-@dataclass(frozen=True)
-class PassiveSettings:
-    """Settings of the PFTC design (config key ``passive``).
-
-    Parameters
-    ----------
-    gamma_f : float
-        Performance bound at the faulty Delta vertex [-] (paper: 1). Ignored
-        when ``robust``.
-    init : {"X", "Y"}
-        Which necessary condition step 1 solves: (20) for X (paper's choice) or (21) for Y.
-    refine_iterations : int
-        Extra alternating solves after the two-step method; 0 is the paper's method.
-    robust : bool
-        One gamma over the whole fault range instead of the reliable (gamma_n, gamma_f) pair.
-    refine_tol : float
-        Stop refining when gamma_n improves by less than this fraction [-].
-    centre : bool
-        Pick the step-1 matrix as the maximum-margin point of the necessary
-        condition at gamma_n = (1 + centre_slack)*gamma_lower instead of the
-        gamma-optimal point (module docstring, "Centring"). False is the
-        paper's literal step 1.
-    centre_slack : float
-        kappa in (1 + kappa)*gamma_lower [-].
-    centre_bound : float
-        R_c in t*I <= X <= R_c*I (or Y) during the centring solve [-].
-    step1 : {"necessary", "relaxation"}
-        Where the step-1 matrix comes from: the necessary condition (20)/(21)
-        (paper; with ``centre``), or the convex relaxation of (19) in which
-        X*A^Delta*Y is replaced by a free matrix (:func:`solve_relaxation`;
-        X, Y, B^, C^, D^ Delta-independent). The relaxation's optimum is a
-        lower bound on the BMI's gamma_n at least as tight as (20)/(21).
-    """
-
-    gamma_f: float = 1.0
-    init: Init = "X"
-    refine_iterations: int = 0
-    robust: bool = False
-    refine_tol: float = 1e-3
-    centre: bool = True
-    centre_slack: float = 0.3
-    centre_bound: float = 1e3
-    step1: Literal["necessary", "relaxation"] = "necessary"
-
-    def __post_init__(self) -> None:
-        if self.step1 not in ("necessary", "relaxation"):
-            raise ValueError(f"passive.step1 must be 'necessary' or 'relaxation' (got {self.step1!r})")
-        if self.init not in ("X", "Y"):
-            raise ValueError(f"passive.init must be 'X' or 'Y' (got {self.init!r})")
-        if not self.gamma_f > 0:
-            raise ValueError(f"passive.gamma_f must be > 0 (got {self.gamma_f!r})")
-        if self.refine_iterations < 0:
-            raise ValueError(f"passive.refine_iterations must be >= 0 (got {self.refine_iterations!r})")
+#: Settings of the PFTC design: the config's ``passive`` block itself,
+#: :class:`wtftc.lpv.settings.LPVPassive` (gamma_f, init, refine_iterations,
+#: robust, step1, centre, centre_slack, centre_bound, refine_tol; each field
+#: documented there). ``synthesize_pftc`` reads every field.
+PassiveSettings = LPVPassive
 
 
 # --------------------------------------------------------------------------- reliable gamma
@@ -577,7 +529,7 @@ def solve_fixed(
     certified by the returned matrices). cond(I - X*Y) is still recorded.
     """
     kw = {"fixed_X": value} if fixed == "X" else {"fixed_Y": value}
-    settings = dataclasses.replace(settings, conditioning_resolve=False)
+    settings = settings.model_copy(update={"conditioning_resolve": False})
     res = synthesize(plant, structure, settings, gamma=gamma, **kw)
     return PFTCStep(
         f"fixed-{fixed}", res.status, res.gamma, res.solves[0] if res.solves else None, res, res.values
@@ -802,15 +754,6 @@ def synthesize_pftc(
 # --------------------------------------------------------------------------- config -> design
 
 
-def passive_settings_from_config(cfg) -> PassiveSettings:
-    """:class:`PassiveSettings` from an LPV controller config's ``passive`` block."""
-    p = cfg.passive
-    extra = {k: getattr(p, k) for k in ("centre", "centre_slack", "centre_bound", "refine_tol", "step1")
-             if hasattr(p, k)}
-    return PassiveSettings(gamma_f=p.gamma_f, init=p.init, refine_iterations=p.refine_iterations,
-                           robust=p.robust, **extra)
-
-
 def design_pftc(cfg, turbine, surface):
     """Build the model and run :func:`synthesize_pftc` for a passive config; a :class:`wtftc.lpv.design.Design`.
 
@@ -825,15 +768,14 @@ def design_pftc(cfg, turbine, surface):
         When a step gives no solution, naming the controller, the step, the
         status and the likely cause. Nothing is cached.
     """
-    from wtftc.lpv.design import Design, SynthesisFailed, model_from_config, settings_from_config
+    from wtftc.lpv.design import Design, SynthesisFailed, model_from_config
 
     model = model_from_config(cfg, turbine, surface)
     plant = passive_plant(model.plant, 1)
     f_lo, f_hi = model.ranges[1]
     nominal = 1.0  # normalised end of the larger omega_n^2 = fault-free
-    structure = LyapunovStructure(cfg.lyapunov.X, cfg.lyapunov.Y)
-    passive = passive_settings_from_config(cfg)
-    res = synthesize_pftc(plant, structure, settings_from_config(cfg), passive, delta_nominal=nominal)
+    passive = cfg.passive
+    res = synthesize_pftc(plant, cfg.lyapunov, cfg.solver, passive, delta_nominal=nominal)
     if not res.has_solution:
         cause = {
             "infeasible": "the reliable specification asks for more than the controller can give: raise "
@@ -844,7 +786,7 @@ def design_pftc(cfg, turbine, surface):
         }.get(res.status, "see the solver message")
         raise SynthesisFailed(
             f"controller '{cfg.name}': PFTC synthesis failed: {res.message} (solver status '{res.status}', "
-            f"{res.settings.solver}); likely cause: {cause}. Nothing was cached."
+            f"{res.settings.name}); likely cause: {cause}. Nothing was cached."
         )
     final = res.final_result
     result = dataclasses.replace(final, gamma=res.gamma_n, gamma_opt=res.gamma_n)

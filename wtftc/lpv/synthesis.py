@@ -53,11 +53,13 @@ from __future__ import annotations
 import itertools
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from dataclasses import dataclass
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
+
+from wtftc.lpv.settings import LPVLyapunov, LPVSolver
 
 __all__ = [
     "AffinePlant",
@@ -75,9 +77,6 @@ __all__ = [
     "solve_problem",
     "needs_theta_dot",
 ]
-
-Structure = Literal["constant", "affine"]
-
 
 # --------------------------------------------------------------------------- plant
 
@@ -181,23 +180,9 @@ class AffinePlant:
 # --------------------------------------------------------------------------- settings
 
 
-@dataclass(frozen=True)
-class LyapunovStructure:
-    """Which of X and Y depend (affinely) on theta; paper Sec. III-E tried all four."""
-
-    X: Structure = "constant"
-    Y: Structure = "affine"
-
-    def __post_init__(self) -> None:
-        for k in ("X", "Y"):
-            if getattr(self, k) not in ("constant", "affine"):
-                raise ValueError(f"lyapunov.{k} must be 'constant' or 'affine' (got {getattr(self, k)!r})")
-
-    @property
-    def label(self) -> str:
-        """Short label, e.g. ``X const / Y affine``."""
-        short = {"constant": "const", "affine": "affine"}
-        return f"X {short[self.X]} / Y {short[self.Y]}"
+#: Which of X and Y depend (affinely) on theta (paper Sec. III-E tried all four): the
+#: config's ``lyapunov`` block itself, :class:`wtftc.lpv.settings.LPVLyapunov`.
+LyapunovStructure = LPVLyapunov
 
 
 def needs_theta_dot(structure: LyapunovStructure) -> bool:
@@ -210,50 +195,10 @@ def needs_theta_dot(structure: LyapunovStructure) -> bool:
     return structure.X == "affine" and structure.Y == "affine"
 
 
-@dataclass(frozen=True)
-class SynthesisSettings:
-    """Numerical settings of the SDP.
-
-    Parameters
-    ----------
-    solver : {"clarabel", "cvxopt"}
-        SDP solver (SCS is refused: it returned gamma below the optimum with
-        the LMIs violated in trials, so it is not fit for certificates).
-    solver_options : dict
-        Passed to the solver. For Clarabel, ``equilibrate_enable=False`` is the
-        default here (NOTES section 4: default equilibration fails on this plant).
-    norm_bound : float
-        R in X <= R*I, Y <= R*I [-].
-    margin : float
-        m in the strict LMIs (19a) <= -m*I and (19b) >= m*I [-].
-    multiconvexity : {"relaxed", "strict", "none"}
-        How (19c) is imposed; see the module docstring.
-    conditioning_resolve : bool
-        After the gamma-optimal solve, re-solve with gamma <= (1 + conditioning_slack)*gamma*
-        to improve cond(I - X*Y); see :func:`synthesize`.
-    conditioning_slack : float
-        delta in (1 + delta)*gamma* [-].
-    conditioning_alpha : float
-        alpha in [[X, alpha*I], [alpha*I, Y]] >= 0 during the re-solve, which keeps
-        the eigenvalues of X*Y at or above alpha^2, i.e. I - X*Y away from singular.
-    """
-
-    solver: str = "clarabel"
-    solver_options: dict = field(default_factory=dict)
-    norm_bound: float = 1e6
-    margin: float = 1e-6
-    multiconvexity: str = "relaxed"
-    conditioning_resolve: bool = True
-    conditioning_slack: float = 0.02
-    conditioning_alpha: float = 1.0
-
-    def __post_init__(self) -> None:
-        if self.solver not in ("clarabel", "cvxopt"):
-            raise ValueError(f"solver must be 'clarabel' or 'cvxopt' (got {self.solver!r})")
-        if self.multiconvexity not in ("relaxed", "strict", "none"):
-            raise ValueError(
-                f"multiconvexity must be 'relaxed', 'strict' or 'none' (got {self.multiconvexity!r})"
-            )
+#: Numerical settings of the SDP (solver, options, norm bound R, margin m,
+#: multi-convexity mode, conditioning re-solve): the config's ``solver`` block
+#: itself, :class:`wtftc.lpv.settings.LPVSolver`, declared once there.
+SynthesisSettings = LPVSolver
 
 
 # --------------------------------------------------------------------------- variables
@@ -600,8 +545,8 @@ def build_problem(
 
 
 def _solver_args(settings: SynthesisSettings) -> tuple[str, dict]:
-    opts = dict(settings.solver_options)
-    if settings.solver == "clarabel":
+    opts = dict(settings.options)
+    if settings.name == "clarabel":
         opts.setdefault("equilibrate_enable", False)
         return cp.CLARABEL, opts
     return cp.CVXOPT, opts
@@ -640,7 +585,7 @@ def solve_problem(built: BuiltProblem, settings: SynthesisSettings) -> SolveInfo
     iters = int(stats.num_iters) if stats is not None and stats.num_iters is not None else None
     ctime = getattr(prob, "compilation_time", None)
     compile_time = float(ctime) if ctime is not None else float("nan")
-    return SolveInfo(status, settings.solver, iters, solve_time, compile_time, wall, nvar, msg)
+    return SolveInfo(status, settings.name, iters, solve_time, compile_time, wall, nvar, msg)
 
 
 @dataclass

@@ -1,0 +1,177 @@
+"""Settings of the LPV design, declared once: the config blocks of an LPV controller.
+
+Each class is a block of ``configs/controllers/*.yaml`` (``weights``,
+``scheduling``, ``lyapunov``, ``solver``, ``scaling``, ``passive``).
+:class:`wtftc.config.LPVControllerConfig` holds them, and the very same
+objects reach the model (:func:`wtftc.lpv.model.build_lpv_model`), the
+synthesis (:func:`wtftc.lpv.synthesis.synthesize`) and the PFTC procedure
+(:func:`wtftc.lpv.pftc.synthesize_pftc`): there is no second copy to drift.
+The run-time block (``runtime``) lives in :mod:`wtftc.config`, because the
+fault-estimator settings belong to :mod:`wtftc.control`, above this layer.
+
+Every field gives its symbol, unit and the source of its default; the table
+in ``docs/config.md`` is generated from these descriptions
+(:func:`wtftc.config.schema_rows`). ``tests/test_settings_reach_synthesis.py``
+changes every key and checks that the built problem changes.
+
+A model may list keys that were removed in ``removed_keys`` (key -> reason);
+the config loader then names the reason instead of a look-alike key.
+
+References
+----------
+.. [1] C. Sloth, T. Esbensen, J. Stoustrup, "Active and passive fault-tolerant
+   LPV control of wind turbines", ACC 2010, Sec. III, Fig. 4, (25)-(27).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, ClassVar, Literal
+
+from pydantic import BeforeValidator, Field, model_validator
+
+from wtftc.params import Frozen
+
+__all__ = [
+    "Pair",
+    "LPVWeights",
+    "LPVScheduling",
+    "LPVLyapunov",
+    "LPVSolver",
+    "LPVScaling",
+    "LPVPassive",
+]
+
+
+def _pair(v: Any) -> Any:
+    """YAML gives lists; ranges are stored as tuples."""
+    return tuple(v) if isinstance(v, list) else v
+
+
+Pair = Annotated[tuple[float, float], BeforeValidator(_pair)]
+
+
+class LPVWeights(Frozen):
+    """Performance and noise weights, paper Fig. 4 and (25)-(27)."""
+
+    removed_keys: ClassVar[dict[str, str]] = {
+        "noise_T_g": "removed: T_g is constant at full load and is not a measurement of the LPV controller "
+        "(y = omega_g, omega_r, beta; docs/lpv.md), so this weight never reached the model; delete the line",
+    }
+
+    k_S: float = Field(0.1, gt=0, description="W_S = k_S/(s + eps_S) gain [-] on omega_g,e; NOTES 3 trial value")
+    eps_S: float = Field(0.01, gt=0, le=1.0, description="W_S pole eps_S [rad/s] (replaces the paper's integrator); NOTES 3")
+    k_M: float = Field(0.5, gt=0, description="W_M = k_M s/(s/(10 omega_3p)+1) gain [-] on beta_ref; NOTES 3 trial value")
+    omega_3p: float | None = Field(
+        None, gt=0, description="3P frequency omega_3P [rad/s]; None: 3 * omega_r,nom from the turbine (paper (26))"
+    )
+    disturbance_gain_m_s: float = Field(1.0, gt=0, description="W_D static gain [m/s] on the wind disturbance; NOTES 4 trial")
+    noise_omega_g: float = Field(0.5, gt=0, description="W_N on measured omega_g [rad/s]; NOTES 4 trial value")
+    noise_omega_r: float = Field(0.025, gt=0, description="W_N on measured omega_r [rad/s]; our choice: sensor std, paper II-E")
+    noise_beta_deg: float = Field(0.2, gt=0, description="W_N on measured pitch [deg]; our choice: sensor std, paper II-E")
+
+
+class LPVScheduling(Frozen):
+    """Scheduling-parameter box and rate box, paper Sec. III-A."""
+
+    wind_range_m_s: Pair = Field((18.0, 25.0), description="theta_op = v range [m/s], paper IV (full load)")
+    wind_rate_m_s2: Pair = Field((-2.0, 2.0), description="dv/dt bounds [m/s^2]; NOTES 2")
+    fault_range: Pair = Field(
+        (5.73**2, 11.11**2), description="theta_f = omega_n^2 range [rad^2/s^2], paper II-F (omega_n,ha^2, omega_n,0^2)"
+    )
+    fault_rate: Pair = Field(
+        (0.0, 0.0), description="d theta_f/dt bounds [rad^2/s^3]; paper: 0 (slow fault); must be 0 for the PFTC"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> LPVScheduling:
+        problems = []
+        for key in ("wind_range_m_s", "fault_range"):
+            lo, hi = getattr(self, key)
+            if not lo < hi:
+                problems.append(f"{key} must be increasing (got [{lo}, {hi}])")
+        for key in ("wind_rate_m_s2", "fault_rate"):
+            lo, hi = getattr(self, key)
+            if not lo <= 0.0 <= hi:
+                problems.append(f"{key} must contain 0 (got [{lo}, {hi}]; expected lower <= 0 <= upper)")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+
+class LPVLyapunov(Frozen):
+    """Parameter dependence of the Lyapunov matrices X(theta), Y(theta), paper Theorem 2 and Sec. III-E."""
+
+    X: Literal["constant", "affine"] = Field("constant", description="X(theta); paper: constant works best")
+    Y: Literal["constant", "affine"] = Field("affine", description="Y(theta); paper: affine")
+
+    @property
+    def label(self) -> str:
+        """Short label, e.g. ``X const / Y affine``."""
+        short = {"constant": "const", "affine": "affine"}
+        return f"X {short[self.X]} / Y {short[self.Y]}"
+
+
+class LPVSolver(Frozen):
+    """Numerical settings of the SDP (cvxpy), :mod:`wtftc.lpv.synthesis`.
+
+    SCS is not offered: it returned gamma below the optimum with the LMIs
+    violated in trials, so it is not fit for certificates. For Clarabel,
+    ``equilibrate_enable=False`` is the default (NOTES 4: the default
+    equilibration fails on this plant); ``options`` may override it.
+    """
+
+    name: Literal["clarabel", "cvxopt"] = Field("clarabel", description="cvxpy solver")
+    options: dict[str, Any] = Field(default_factory=dict, description="passed to the solver as keyword arguments")
+    norm_bound: float = Field(1e6, gt=0, description="R in X <= R*I, Y <= R*I [-] (scaled); NOTES 4")
+    margin: float = Field(
+        1e-6, ge=0, le=1.0,
+        description="m in the strict LMIs (19a) <= -m*I, (19b) >= m*I [-] (scaled); our choice",
+    )
+    multiconvexity: Literal["relaxed", "strict", "none"] = Field(
+        "relaxed",
+        description="how (19c) covers the box between the vertices: 'relaxed' (M_i >= 0 slack, Apkarian-Adams "
+        "1998), 'strict' (paper (19c)), 'none' (vertices only; only verify's grid checks between them); docs/lpv.md",
+    )
+    conditioning_resolve: bool = Field(True, description="re-solve to improve cond(I - X Y); NOTES 4")
+    conditioning_slack: float = Field(
+        0.02, gt=0, le=1.0,
+        description="delta in gamma <= (1 + delta)*gamma_opt during the conditioning re-solve [-]; our choice",
+    )
+    conditioning_alpha: float = Field(
+        1.0, gt=0, le=1e3,
+        description="alpha in [[X, alpha*I], [alpha*I, Y]] >= m*I during the re-solve [-] (eig(X*Y) >= alpha^2; "
+        "paper (19b): 1)",
+    )
+
+
+class LPVScaling(Frozen):
+    """Per-unit state scaling before synthesis (typical deviations), NOTES 4."""
+
+    omega_r: float = Field(0.01, gt=0, description="rotor speed scale [rad/s]")
+    omega_g: float = Field(1.0, gt=0, description="generator speed scale [rad/s]")
+    theta_delta: float = Field(4e-5, gt=0, description="drive-train torsion scale [rad]")
+    beta_deg: float = Field(1.0, gt=0, description="pitch scale [deg] (also of the input lag state u_d and of x_M)")
+    beta_dot_deg_s: float = Field(5.0, gt=0, description="pitch rate scale [deg/s]")
+    weight_states: float = Field(1.0, gt=0, description="scale of the weight-filter states x_D, x_S [-]")
+
+
+class LPVPassive(Frozen):
+    """PFTC (reliable control) settings, paper Sec. III-C/D; :mod:`wtftc.lpv.pftc`. Used by the PFTC only."""
+
+    gamma_f: float = Field(
+        1.0, gt=0, description="performance bound at the faulty vertex [-], paper: 1; ignored when robust"
+    )
+    init: Literal["X", "Y"] = Field(
+        "X", description="which Lyapunov matrix the two-step method fixes first: (20) for X (paper) or (21) for Y"
+    )
+    refine_iterations: int = Field(0, ge=0, le=100, description="extra alternating (X, Y) iterations; 0: paper's method")
+    robust: bool = Field(False, description="design for the fault as unmeasured Delta over the whole range (one gamma)")
+    step1: Literal["necessary", "relaxation"] = Field(
+        "necessary", description="step-1 matrix from the necessary condition (20)/(21) (paper) or the convex "
+        "relaxation of (19) (X*A^Delta*Y free); docs/pftc.md"
+    )
+    centre: bool = Field(True, description="step1 necessary: take the max-margin point of (20)/(21) at "
+                         "(1 + centre_slack)*gamma_lower instead of the gamma-optimal one; false: paper literally")
+    centre_slack: float = Field(0.3, gt=0, le=10, description="kappa in (1 + kappa)*gamma_lower for centring [-]")
+    centre_bound: float = Field(1e3, gt=0, le=1e8, description="R_c in t*I <= X <= R_c*I during centring [-] (scaled)")
+    refine_tol: float = Field(1e-3, gt=0, lt=1, description="stop refining when gamma_n improves by less than this [-]")
