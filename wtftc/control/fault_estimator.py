@@ -97,7 +97,7 @@ import numpy as np
 import scipy.linalg
 
 from wtftc.control.fault_estimator_settings import FaultEstimatorSettings
-from wtftc.params import PitchSystem
+from wtftc.params import Measurement, PitchSystem
 
 __all__ = [
     "FaultEstimatorSettings",
@@ -258,8 +258,10 @@ def fault_estimator_params(
     settings : FaultEstimatorSettings, optional
         Defaults if None.
     pitch_std_deg : float, optional
-        Pitch measurement noise std [deg]; overrides
-        ``settings.measurement_std_deg`` (pass ``turbine.measurement.pitch_std_deg``).
+        Pitch measurement noise std of the sensor [deg] (pass
+        ``turbine.measurement.pitch_std_deg``); used when
+        ``settings.measurement_std_deg`` is None. With neither: the paper's
+        0.2 deg (II-E, the default of :class:`wtftc.params.Measurement`).
 
     Returns
     -------
@@ -269,7 +271,13 @@ def fault_estimator_params(
     s = settings if settings is not None else FaultEstimatorSettings()
     if not sample_time > 0:
         raise ValueError(f"sample_time must be > 0 (got {sample_time})")
-    std = math.radians(pitch_std_deg if pitch_std_deg is not None else s.measurement_std_deg)
+    if s.measurement_std_deg is not None:
+        std_deg = s.measurement_std_deg
+    elif pitch_std_deg is not None:
+        std_deg = pitch_std_deg
+    else:
+        std_deg = Measurement.model_fields["pitch_std_deg"].default  # paper II-E
+    std = math.radians(std_deg)
     if std <= 0:
         raise ValueError("the pitch measurement noise std must be > 0 for the fault estimator")
     r = std**2

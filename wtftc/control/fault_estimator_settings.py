@@ -43,10 +43,10 @@ class FaultEstimatorSettings(Frozen):
         1e-4, ge=0, le=1e3,
         description="spectral density q of white pitch-acceleration noise in each filter [rad^2/s^3]",
     )
-    measurement_std_deg: float = Field(
-        0.2, gt=0, le=10,
-        description="pitch measurement noise std [deg] (paper II-E); overridden by the turbine's "
-        "measurement.pitch_std_deg when the builder passes it",
+    measurement_std_deg: float | None = Field(
+        None, gt=0, le=10,
+        description="pitch measurement noise std the filters assume [deg]; None: the turbine's "
+        "measurement.pitch_std_deg (the simulated sensor, paper II-E: 0.2)",
     )
     random_walk: float = Field(
         0.5, ge=0, le=1e6,
