@@ -327,3 +327,15 @@ def test_the_dry_run_sees_every_solve_of_the_shipped_designs(tmp_path):
     assert len(log_a) == 1  # conditioning_resolve: false in aftc.yaml
     assert len(log_p) == 4  # (21) and (20) for the lower bounds, the relaxation, step 2 with Y fixed
     assert len(set(log_p)) == 4
+
+
+def test_cache_key_follows_the_contents_of_a_cp_file(tmp_path):
+    """A turbine's cp_model path is hashed by content: an edited Cp file is another controller."""
+    cp_file = tmp_path / "Cp_Ct_Cq.txt"
+    cp_file.write_text("table 1\n")
+    tb = TURBINE.model_copy(update={"aerodynamics": TURBINE.aerodynamics.model_copy(update={"cp_model": str(cp_file)})})
+    cfg = load_controller("aftc")
+    k1 = wcache.cache_key(cfg, tb)
+    assert wcache.cache_key(cfg, tb) == k1
+    cp_file.write_text("table 2\n")
+    assert wcache.cache_key(cfg, tb) != k1

@@ -72,11 +72,28 @@ def code_version() -> str:
     return h.hexdigest()[:16]
 
 
+def _surface_digest(turbine) -> str:
+    """What the Cp surface is: ``wtftc`` (its data is in :func:`code_version`) or the SHA-256 of the file.
+
+    A ``cp_model`` path is hashed by content, so an edited file, or a relative
+    path that resolves to another file from another folder, is another key.
+    """
+    model = turbine.aerodynamics.cp_model
+    if model == "wtftc":
+        return model
+    path = Path(model).expanduser()
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return f"unreadable:{path.resolve()}"
+
+
 def cache_key(cfg, turbine) -> str:
-    """Content address of a controller: resolved config + turbine + code version."""
+    """Content address of a controller: resolved config + turbine (and its Cp file) + code version."""
     payload = {
         "controller": cfg.model_dump(mode="json"),
         "turbine": turbine.model_dump(mode="json"),
+        "cp_surface": _surface_digest(turbine),
         "code": code_version(),
         "format": FORMAT_VERSION,
     }
