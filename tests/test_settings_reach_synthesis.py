@@ -321,12 +321,15 @@ def test_changing_the_key_changes_the_problem_or_the_runtime_controller(name, ke
 
 
 def test_the_dry_run_sees_every_solve_of_the_shipped_designs(tmp_path):
-    """The stand-in solver records the AFTC's one SDP and the PFTC's four (pftc.yaml: step1 relaxation)."""
-    log_a, _ = dry_design(load_controller("aftc"), tmp_path / "a.h5")
-    log_p, _ = dry_design(load_controller("pftc"), tmp_path / "p.h5")
-    assert len(log_a) == 1  # conditioning_resolve: false in aftc.yaml
-    assert len(log_p) == 4  # (21) and (20) for the lower bounds, the relaxation, step 2 with Y fixed
-    assert len(set(log_p)) == 4
+    """The stand-in solver records every SDP of the AFTC and of the PFTC procedure, each a different one."""
+    aftc, pftc = load_controller("aftc"), load_controller("pftc")
+    log_a, _ = dry_design(aftc, tmp_path / "a.h5")
+    log_p, _ = dry_design(pftc, tmp_path / "p.h5")
+    assert len(log_a) == 1 + int(aftc.solver.conditioning_resolve)  # gamma-optimal solve (+ re-solve)
+    p = pftc.passive
+    n_step1 = 2 + int(p.step1 == "relaxation") + int(p.step1 == "necessary" and p.centre)  # (20), (21), ...
+    assert n_step1 + 1 <= len(log_p) <= n_step1 + 1 + p.refine_iterations  # step 2, refinements
+    assert len(set(log_p)) == len(log_p)
 
 
 def test_cache_key_follows_the_contents_of_a_cp_file(tmp_path):
