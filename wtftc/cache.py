@@ -72,11 +72,28 @@ def code_version() -> str:
     return h.hexdigest()[:16]
 
 
+def _surface_digest(turbine) -> str:
+    """What the Cp surface is: ``wtftc`` (its data is in :func:`code_version`) or the SHA-256 of the file.
+
+    A ``cp_model`` path is hashed by content, so an edited file, or a relative
+    path that resolves to another file from another folder, is another key.
+    """
+    model = turbine.aerodynamics.cp_model
+    if model == "wtftc":
+        return model
+    path = Path(model).expanduser()
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return f"unreadable:{path.resolve()}"
+
+
 def cache_key(cfg, turbine) -> str:
-    """Content address of a controller: resolved config + turbine + code version."""
+    """Content address of a controller: resolved config + turbine (and its Cp file) + code version."""
     payload = {
         "controller": cfg.model_dump(mode="json"),
         "turbine": turbine.model_dump(mode="json"),
+        "cp_surface": _surface_digest(turbine),
         "code": code_version(),
         "format": FORMAT_VERSION,
     }
@@ -162,8 +179,9 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
             a["gamma"] = res.gamma
             a["gamma_opt"] = res.gamma_opt
             a["status"] = res.status
-            a["solver"] = res.settings.solver
-            a["solver_options"] = json.dumps(res.settings.solver_options)
+            a["solver"] = res.settings.name
+            a["solver_options"] = json.dumps(res.settings.options)
+            a["solver_settings"] = json.dumps(res.settings.model_dump(mode="json"))
             a["versions"] = json.dumps(_versions())
             a["lyapunov_X"] = res.structure.X
             a["lyapunov_Y"] = res.structure.Y
@@ -230,7 +248,7 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
             t.attrs["T_g"] = model.operating["T_g"]
             m = f.create_group("model")
             m.attrs["fit"] = json.dumps(model.fit)
-            m.attrs["weights"] = json.dumps(model.weights.__dict__)
+            m.attrs["weights"] = json.dumps(model.weights.model_dump(mode="json"))
             f.attrs["content_sha256"] = _digest(f)
         os.chmod(tmp, 0o644)  # mkstemp creates 0600
         os.replace(tmp, path)

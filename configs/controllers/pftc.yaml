@@ -13,7 +13,6 @@ weights:                           # paper Fig. 4, (25)-(27); values: design NOT
   noise_omega_g: 0.016             # [rad/s]; the sensor std (paper II-E), NOTES 3
   noise_omega_r: 0.025             # [rad/s]
   noise_beta_deg: 0.2              # [deg]
-  noise_T_g: 90.0                  # [N m]
 scheduling:                        # paper Sec. III-A
   wind_range_m_s: [18.0, 25.0]     # [m/s]
   wind_rate_m_s2: [-2.0, 2.0]      # [m/s^2]
@@ -24,7 +23,10 @@ solver:
   name: clarabel
   options: {}
   norm_bound: 1.0e4
-  conditioning_resolve: false       # LPV engineer: the re-solve ends in a solver error on this plant (docs/lpv.md)
+  pole_radius_rad_s: 150.0          # closed-loop poles in |s| < 150 rad/s: below half the 100 Hz Nyquist rate,
+                                    # pi/(2*0.01 s) = 157 rad/s, so the controller can run at 100 Hz (docs/lpv.md)
+  conditioning_resolve: true        # then re-solve at gamma = 1.03*gamma_opt for a well-conditioned I - X*Y
+  conditioning_slack: 0.03          # [-] the gamma back-off of that re-solve
 scaling:                           # per-unit state scaling, design NOTES 4
   omega_r: 0.01                    # [rad/s]
   omega_g: 1.0                     # [rad/s]
