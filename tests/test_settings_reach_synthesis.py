@@ -72,7 +72,6 @@ NOT_APPLICABLE = {
         "runtime.fault_source": "no fault information reaches the PFTC (the factory sets fault_source to fault_free)",
         "runtime.fault_estimator.": "the PFTC packs no fault estimator",
         "scheduling.fault_rate": "must be [0, 0] for the PFTC (a validation error otherwise)",
-        "solver.conditioning_": "the PFTC reports the tight gamma_n of step 2: solve_fixed turns the re-solve off",
     },
 }
 
@@ -94,6 +93,7 @@ ENABLED_BY = {
 VALUES = {
     "weights.omega_3p": 6.0,  # None means 3*omega_r,nom = 5.1 rad/s; the unit-slip check wants 2..20 rad/s
     "runtime.fault_estimator.measurement_std_deg": 0.3,  # None means the turbine's pitch_std_deg, 0.2 deg
+    "solver.pole_radius_rad_s": 120.0,  # shipped 150 rad/s (None would switch the pole region off)
 }
 
 

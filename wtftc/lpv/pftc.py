@@ -91,6 +91,7 @@ from wtftc.lpv.synthesis import (
     SynthesisSettings,
     SynthesisVariables,
     make_variables,
+    recondition,
     solve_problem,
     synthesize,
     vertices,
@@ -748,6 +749,14 @@ def synthesize_pftc(
         best = nxt
         if improvement < passive.refine_tol:
             break
+    if settings.conditioning_resolve:
+        kw = {"fixed_X": _pair(best.values, fixed)} if fixed == "X" else {"fixed_Y": _pair(best.values, fixed)}
+        res = recondition(plant, structure, settings, best.result, gamma=rule, **kw)
+        info = res.solves[-1]
+        steps.append(PFTCStep(f"conditioning-{fixed}", info.status, res.gamma if res.conditioning_used else float("nan"),
+                              info, res, res.values if res.conditioning_used else None))
+        if res.conditioning_used:
+            best = steps[-1]
     return done(best.status, best.gamma, best.values, two_step)
 
 
@@ -789,7 +798,7 @@ def design_pftc(cfg, turbine, surface):
             f"{res.settings.name}); likely cause: {cause}. Nothing was cached."
         )
     final = res.final_result
-    result = dataclasses.replace(final, gamma=res.gamma_n, gamma_opt=res.gamma_n)
+    result = dataclasses.replace(final, gamma=res.gamma_n)  # gamma_opt: the tight optimum of the last gamma solve
     attrs = {
         "gamma_f": res.gamma_f,
         "pftc_robust": bool(passive.robust),

@@ -50,6 +50,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 from collections.abc import Callable, Sequence
@@ -76,6 +77,9 @@ __all__ = [
     "synthesize",
     "solve_problem",
     "needs_theta_dot",
+    "lmi_pole_disk",
+    "transformed_closed_loop",
+    "recondition",
 ]
 
 # --------------------------------------------------------------------------- plant
@@ -722,7 +726,7 @@ class SolveInfo:
 
 def solve_problem(built: BuiltProblem, settings: SynthesisSettings) -> SolveInfo:
     """Solve, never raise on a solver failure: the status is returned as data."""
-    solver, opts = _solver_args(settings, built.objective)
+    solver, opts = _solver_args(settings, getattr(built, "objective", "gamma"))
     prob = built.problem
     nvar = int(sum(v.size for v in prob.variables()))
     t0 = time.perf_counter()
@@ -837,24 +841,48 @@ def synthesize(
         structure, settings, info.status, g_opt, g_opt, vals, solves, built.lmi_sizes,
         cond_IXY=c0, cond_IXY_before=c0, needs_theta_dot=needs_theta_dot(structure),
     )
-    lyap_free = fixed_X is None or fixed_Y is None
-    if settings.conditioning_resolve and lyap_free:
-        g_back = (1.0 + settings.conditioning_slack) * g_opt
-        gamma2 = (lambda dv, _g: gamma(dv, g_back)) if callable(gamma) else g_back
-        built2 = build_problem(
-            plant, structure, settings, gamma=gamma2, fixed_X=fixed_X, fixed_Y=fixed_Y, objective="conditioning",
-        )
-        info2 = solve_problem(built2, settings)
-        solves.append(info2)
-        if info2.status in ("optimal", "optimal_inaccurate"):
-            vals2 = _values(built2.variables, plant)
-            c2 = cond_I_minus_XY(vals2, plant)
-            if c2 < c0:
-                result.values = vals2
-                result.status = info2.status
-                result.gamma = g_back
-                result.cond_IXY = c2
-                result.conditioning_used = True
-                result.conditioning_t = float(built2.t.value)
-                result.lmi_sizes = built2.lmi_sizes
+    if settings.conditioning_resolve:
+        result = recondition(plant, structure, settings, result, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y)
     return result
+
+
+def recondition(
+    plant: AffinePlant,
+    structure: LyapunovStructure,
+    settings: SynthesisSettings,
+    result: SynthesisResult,
+    *,
+    gamma: Callable | None = None,
+    fixed_X=None,
+    fixed_Y=None,
+) -> SynthesisResult:
+    """The conditioning re-solve on top of a gamma-optimal ``result``.
+
+    Fixes gamma at g_back = (1 + delta)*gamma_opt (a callable ``gamma(dv, g)``
+    is evaluated at g_back: the PFTC keeps gamma_f at its faulty vertex),
+    bounds X, Y <= R_c*I and maximises t - c*(tr X0 + tr Y0)/n with
+    [[X, t*I], [t*I, Y]] >= m*I (:func:`build_problem`, ``objective="conditioning"``).
+    The new solution is taken when the solver returns one and it lowers
+    cond(I - X*Y); ``status`` is then the re-solve's and ``gamma`` = g_back,
+    the bound the returned matrices certify, while ``gamma_opt`` keeps the
+    optimum. Otherwise ``result`` comes back with the re-solve's record added.
+    Nothing is re-solved when both Lyapunov matrices are fixed.
+    """
+    if result.values is None or (fixed_X is not None and fixed_Y is not None):
+        return result
+    g_back = (1.0 + settings.conditioning_slack) * result.gamma_opt
+    gamma2 = (lambda dv, _g: gamma(dv, g_back)) if callable(gamma) else g_back
+    built = build_problem(
+        plant, structure, settings, gamma=gamma2, fixed_X=fixed_X, fixed_Y=fixed_Y, objective="conditioning",
+    )
+    info = solve_problem(built, settings)
+    out = dataclasses.replace(result, solves=[*result.solves, info])
+    if info.status in ("optimal", "optimal_inaccurate"):
+        vals = _values(built.variables, plant)
+        c = cond_I_minus_XY(vals, plant)
+        if c < result.cond_IXY:
+            out = dataclasses.replace(
+                out, values=vals, status=info.status, gamma=g_back, cond_IXY=c, conditioning_used=True,
+                conditioning_t=float(built.t.value), lmi_sizes=built.lmi_sizes,
+            )
+    return out
