@@ -88,7 +88,8 @@ def _handled(fn):
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
-        except (click.exceptions.Exit, click.exceptions.ClickException, click.exceptions.Abort):
+        except (click.exceptions.Exit, click.exceptions.ClickException, click.exceptions.Abort,
+                typer.Exit, typer.Abort):  # typer 0.29 bundles its own click: its Exit is not click's
             raise
         except Exception as exc:  # noqa: BLE001 - the one place that reports errors
             if os.environ.get("WTFTC_DEBUG"):
@@ -255,21 +256,92 @@ def synthesize(
         typer.echo(line)
 
 
+class Discretization(enum.StrEnum):
+    tustin = "tustin"
+    zoh = "zoh"
+
+
 @app.command()
 @_handled
 def verify(
     file: Annotated[Path, typer.Argument(help="A synthesised controller, results/controllers/NAME.h5.")],
+    grid: Annotated[int, typer.Option(help="Grid points per parameter, vertices included.", min=2, max=200)] = 15,
+    sample_time: Annotated[
+        float | None,
+        typer.Option(help="Run-time sample time h [s] for the pole checks (default: the file's, else the "
+                          "default study's turbine, 0.01 s).", min=1e-6, max=10.0),
+    ] = None,
+    discretization: Annotated[
+        Discretization | None,
+        typer.Option(help="Run-time discretisation for the pole checks (default: the file's, else the "
+                          "controller config's runtime.discretization)."),
+    ] = None,
+    tightness: Annotated[bool, typer.Option(help="Re-solve for tightness (gamma_opt*(1 - 1e-3) infeasible).")] = True,
 ) -> None:
-    """Independently check a synthesised controller's certificate on a dense grid."""
+    """Independently check a synthesised controller's certificate and implementability on a dense grid.
+
+    Exit code 0 when every check passes, 1 when any fails (the table says which).
+    """
     from wtftc.lpv.cli_support import verify_lines
 
     if not file.exists():
         raise FileNotFoundError(2, "No such file", str(file))
-    passed, lines = verify_lines(file)
+    with _VerifyProgressView(grid) as view:
+        passed, lines = verify_lines(
+            file, n_grid=grid, progress=view.update, sample_time=sample_time,
+            discretization=discretization.value if discretization else None, tightness=tightness,
+        )
     for line in lines:
         typer.echo(line)
     if not passed:
         raise typer.Exit(1)
+
+
+class _VerifyProgressView:
+    """Progress of ``verify``: a rich bar on a terminal, a log line every 10 % otherwise."""
+
+    def __init__(self, n_grid: int):
+        self.tty = sys.stderr.isatty()
+        self._bar = None
+        self._task = None
+        self._next = 0.0
+
+    def __enter__(self):
+        if self.tty:
+            from rich.console import Console
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+            )
+
+            self._bar = Progress(
+                TextColumn("[bold]verify"), TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                TimeElapsedColumn(), console=Console(stderr=True), transient=True,
+            )
+            self._bar.start()
+        return self
+
+    def update(self, stage: str, done: int, total: int) -> None:
+        what = {"grid": "grid points (stability, H-inf, LMIs, poles)",
+                "tightness": "tightness re-solve"}.get(stage, stage)
+        if self._bar is not None:
+            if self._task is None or self._bar.tasks[self._task].description != what:
+                self._task = self._bar.add_task(what, total=total)
+            self._bar.update(self._task, completed=done)
+            return
+        if stage == "tightness":
+            _err(f"wtftc: verify: {what} {'started' if done == 0 else 'done'}")
+        elif done >= self._next * total or done == total:
+            _err(f"wtftc: verify: {done}/{total} {what}")
+            self._next += 0.1
+
+    def __exit__(self, *exc):
+        if self._bar is not None:
+            self._bar.stop()
+        return False
 
 
 # --------------------------------------------------------------------------- simulation (issues 4, 8)

@@ -28,16 +28,23 @@ def _report_lines(report: dict) -> list[str]:
             f"solver status {report['status']}), grid {' x '.join(map(str, report['grid']))}, "
             f"{report['time_s']:.1f} s")
     table = tabulate(format_report(report), headers=["check", "result", "value", "limit", "what"], tablefmt="simple")
-    tail = "verify: PASSED" if report["passed"] else "verify: FAILED"
-    return [head, table, tail]
+    notes = [f"  {n}" for n in report.get("notes", [])]
+    failed = [c["check"] for c in report["checks"] if not c["passed"]]
+    cert = "PASSED" if report["passed"] else "FAILED"
+    impl = "PASSED" if report.get("implementable", True) else "FAILED"
+    tail = (f"verify: {'PASSED' if not failed else 'FAILED (' + ', '.join(failed) + ')'}: "
+            f"certificate {cert}, implementability {impl}")
+    return [head, table, *notes, tail]
 
 
-def verify_lines(path: Path, n_grid: int = 15) -> tuple[bool, list[str]]:
-    """Verify a file; (passed, lines to print)."""
+def verify_lines(path: Path, n_grid: int = 15, *, progress=None, sample_time: float | None = None,
+                 discretization: str | None = None, tightness: bool = True) -> tuple[bool, list[str]]:
+    """Verify a file; (every check passed, lines to print). ``progress`` as in :func:`verify_file`."""
     from wtftc.lpv.verify import verify_file
 
-    report = verify_file(path, n_grid=n_grid)
-    return report["passed"], _report_lines(report)
+    report = verify_file(path, n_grid=n_grid, progress=progress, sample_time=sample_time,
+                         discretization=discretization, tightness=tightness)
+    return report["all_passed"], _report_lines(report)
 
 
 def synthesis_names(spec: str) -> list[str]:

@@ -1,49 +1,107 @@
 """Independent certificate checks of a synthesised LPV controller file.
 
-Nothing here imports :mod:`wtftc.lpv.synthesis`: the file is read through
-:func:`wtftc.cache.load_controller` (matrices only), the closed loop is formed
-by its own lower LFT, and every check is recomputed from scratch:
+Nothing here imports :mod:`wtftc.lpv.synthesis` for the checks: the file is read
+through :func:`wtftc.cache.load_controller` (matrices only), the closed loop is
+formed by its own lower LFT, and every check is recomputed from scratch on a dense
+grid (``n_grid`` points per parameter, vertices included; default 15 x 15 over
+theta_op x theta_f). Two kinds of checks:
 
-1. ``stability``: on a dense grid (``n_grid`` points per parameter, vertices
-   included; default 15 x 15 over theta_op x theta_f) the frozen closed loop is
-   stable: max Re(eig(A_cl)) < 0.
-2. ``hinf``: its H-infinity norm, by Hamiltonian bisection (Boyd-Balakrishnan),
-   is at most gamma. The sweep peak (2000 log points, 1e-4..1e4 rad/s) is the
-   bisection's lower bound; the Hamiltonian test (crossings confirmed by
-   sigma_max at the crossing frequencies and their midpoints, Boyd-Balakrishnan)
-   gives the certified upper bound, which must lie within 2 % of the sweep.
-3. ``lmi``: (19a) at every grid point and every rate vertex, and (19b), rebuilt
-   in numpy from the stored X, Y_i, A^_i, B^_i, C^_i, D^_i, hold with the margin
-   ``0.1*m`` (m: the synthesis margin): lambda_max(19a) <= -0.1*m and
-   lambda_min(19b) >= 0.1*m; or, for (19a), to the relative accuracy
-   ``REL_TOL`` = 1e-5 of its spectral norm (the table says which was met).
-4. ``tightness``: gamma_opt*(1 - 1e-3) is infeasible. This check *re-solves*,
-   with its own minimal formulation written here (not the synthesis code):
-   maximise t subject to the vertex LMIs <= -t*I (with the same
-   multi-convexity relaxation, its theta_i^2 coefficient written out block by
-   block as in (19c)), (19b) >= t*I and the norm bound; infeasible means t* < m.
+*Certificate* (``report["passed"]``; the synthesis cache accepts a file only when
+these hold):
+
+1. ``stability``: every mode of the frozen closed loop is stable,
+   max Re(eig(A_cl)) < 0. The value is the slowest mode of the *loop's own*
+   dynamics: the plant states reachable from u and observable from y
+   (:func:`loop_states`) together with the controller. The weight states outside
+   the loop (W_S x_S, W_M x_M, W_D x_D) keep their own poles (-eps_S, ...)
+   whatever the controller; they are checked too, and named in the detail.
+2. ``hinf``: the H-infinity norm by Hamiltonian bisection (Boyd-Balakrishnan) is at
+   most gamma (gamma(Delta) for the PFTC); ``hinf_sweep``: a 2000-point frequency
+   sweep (1e-4..1e4 rad/s) is a lower bound within 2 % of it.
+3. ``lmi19a`` / ``lmi19b``: (19a) at every grid point and every rate vertex, and
+   (19b), rebuilt in numpy (:func:`lmi_19a`, :func:`lmi_19b`) from the stored X,
+   Y_i, A^_i, B^_i, C^_i, D^_i. Absolute limits (see :func:`lmi_tolerances`)::
+
+       lambda_max(19a) <= min(-m + tol_feas*S, -eps_rnd)
+       lambda_min(19b) >= max( m - tol_feas*S,  eps_rnd)
+
+   m is the synthesis margin (HDF5 attr ``margin``); tol_feas the solver's stated
+   feasibility tolerance (from ``solver_options``, else the solver's default:
+   Clarabel ``tol_feas`` = 1e-8, CVXOPT ``feastol`` = 1e-7); S =
+   max(1, ||b||_inf + ||x||_inf + ||s||_inf) the normalisation of Clarabel's primal
+   residual test (constants b, variables x and slacks s of the problem, recomputed
+   from the file), so tol_feas*S bounds each residual entry the solver may leave at
+   status ``optimal``; eps_rnd = N*u*max||(19a)||_2 (u the unit round-off, N the
+   LMI size) bounds the rounding of this check. The first term asks that the solver
+   delivered the margin it was asked for, to its tolerance; the second that the
+   stored numbers satisfy the strict LMI beyond rounding, which is what makes them a
+   certificate. Neither is a relative tolerance that grows with the matrix norm.
+4. ``tightness``: gamma_opt*(1 - 1e-3) is infeasible. This check *re-solves*, with
+   its own formulation (the same :func:`lmi_19a` builder, with ``cp.bmat``): maximise
+   t subject to the vertex LMIs <= -t*I (with the same multi-convexity relaxation,
+   the theta_i^2 coefficient written out block by block as in (19c),
+   :func:`lmi_19c`), (19b) >= t*I and the norm bound; infeasible means t* < m.
+
+*Implementability* (``report["implementable"]``; ``wtftc verify`` fails on these too):
+
+5. ``cond_IXY``: max cond(I - X*Y) over the grid <= 1e6 (issue 11).
+6. ``ctrl_poles``: the fastest pole max|eig(A_c)| of the realised continuous
+   controller (24) over the grid is at most half the Nyquist rate of the run-time
+   sample time h, pi/(2*h) (157 rad/s at h = 0.01 s).
+7. ``discrete_poles``: the run-time discretisation (``tustin`` or ``zoh``,
+   :func:`wtftc.lpv.realize.discretize`) of that controller at h has all poles in
+   |z| < 1 and none on the negative real axis (a real z < 0 flips sign every
+   sample: what Tustin makes of a pole far beyond the Nyquist rate).
+
+h and the discretisation come from the arguments, else the file's attrs
+``sample_time`` / ``discretization`` if stored, else the controller config of the
+file's name (``runtime.discretization``) and the default study's turbine
+(``measurement.sample_rate_hz``); the detail column says which.
 
 References
 ----------
 .. [1] S. Boyd, V. Balakrishnan, "A regularity result for the singular values of
    a transfer matrix and a quadratically convergent algorithm for computing its
    L-infinity norm", Systems & Control Letters 15, 1990.
+.. [2] C. Sloth, T. Esbensen, J. Stoustrup, ACC 2010, Theorem 2, (19a)-(19c), (24).
+.. [3] P. J. Goulart, Y. Chen, "Clarabel: an interior-point solver for conic
+   programs with quadratic objectives", arXiv:2405.12762, 2024 (termination
+   criteria: primal residual ||Ax + s - b||_inf / max(1, ||b|| + ||x|| + ||s||)).
 """
 
 from __future__ import annotations
 
 import itertools
+import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-#: Relative LMI tolerance: lambda_max(19a) <= REL_TOL*||(19a)||_2 passes when the absolute
-#: margin 0.1*m is missed. Interior-point solvers meet the LMIs to about this relative accuracy
-#: when X and Y reach the norm bound; the frozen-grid H-infinity check is then the hard evidence.
-REL_TOL = 5e-5
+__all__ = [
+    "closed_loop",
+    "loop_states",
+    "hinf_norm",
+    "sweep_peak",
+    "lmi_19a",
+    "lmi_19b",
+    "lmi_19c",
+    "lmi_tolerances",
+    "verify_file",
+    "format_report",
+    "COND_LIMIT",
+]
 
-__all__ = ["closed_loop", "hinf_norm", "sweep_peak", "verify_file", "format_report"]
+#: Limit on cond(I - X*Y) over the grid [-] (issue 11).
+COND_LIMIT = 1e6
+#: The solvers' documented default feasibility tolerances, used when ``solver_options`` sets
+#: none (Clarabel ``tol_feas``, CVXOPT ``feastol``); Clarabel's is read from the installed
+#: package when it is importable.
+_DEFAULT_TOL_FEAS = {"clarabel": ("tol_feas", 1e-8), "cvxopt": ("feastol", 1e-7)}
+
+#: ``progress(stage, done, total)``: stage ``"grid"`` (grid points) or ``"tightness"`` (0/1).
+Progress = Callable[[str, int, int], None]
 
 
 def closed_loop(P, K):
@@ -122,23 +180,149 @@ def hinf_norm(A, B, C, D, rtol: float = 1e-6, lower: float = 0.0) -> tuple[float
 
 
 def sweep_peak(A, B, C, D, w=None) -> float:
-    """max over a log frequency grid of sigma_max(G(jw))."""
+    """max over a log frequency grid of sigma_max(G(jw)), all frequencies at once.
+
+    G(jw) = C*V*diag(1/(jw - lambda))*V^-1*B + D (modal form; A diagonalisable), so the
+    whole grid is one batched product and one batched SVD; the default grid is 2000 log
+    points over 1e-4..1e4 rad/s. Same numbers as the frequency-by-frequency loop
+    (``tests/test_verify_sweep.py``).
+    """
     if w is None:
         w = np.logspace(-4, 4, 2000)
-    n = A.shape[0]
+    w = np.asarray(w, float)
     ev, V = np.linalg.eig(A)
-    Vi = np.linalg.inv(V)
-    Bm = Vi @ B
+    Bm = np.linalg.inv(V) @ B
     Cm = C @ V
     peak = 0.0
-    for wi in w:
-        G = (Cm / (1j * wi - ev)) @ Bm + D
-        peak = max(peak, float(np.linalg.svd(G, compute_uv=False)[0]))
-    _ = n
+    for chunk in np.array_split(w, max(1, w.size // 500)):  # bounded memory for large systems
+        G = (Cm[None, :, :] / (1j * chunk[:, None, None] - ev[None, None, :])) @ Bm + D
+        peak = max(peak, float(np.linalg.svd(G, compute_uv=False)[:, 0].max()))
     return peak
 
 
-# --------------------------------------------------------------------------- LMIs in numpy
+# --------------------------------------------------------------------------- loop structure
+
+
+def loop_states(plant) -> np.ndarray:
+    """Mask of the plant states inside the feedback loop: reachable from u and observable from y.
+
+    Structural, from the sparsity of A0, A^theta_i, A^Delta_j (every parameter value),
+    B2 and C2: state j reaches state i when A[i, j] != 0; a state is reachable when u
+    (B2) reaches it through such a path, and observable when a path leads from it to a
+    measured state (C2). A state outside that set cannot be moved by u or cannot be seen
+    in y, so with the states ordered (reachable-unobservable, loop, unreachable) the
+    closed loop is block upper-triangular and its spectrum is
+    eig(A_cl over loop states + controller) together with eig(A restricted to the rest),
+    which does not depend on the controller. On the Fig. 4 plant this keeps the six
+    turbine states and leaves out x_D (W_D: driven by w only), x_S (W_S: feeds z only)
+    and x_M (W_M: feeds z only).
+    """
+    pattern = plant.A0 != 0
+    for M in tuple(plant.A_theta) + tuple(plant.A_delta):
+        pattern = pattern | (np.asarray(M) != 0)
+    reach = np.any(plant.B2 != 0, axis=1)
+    while True:
+        new = reach | np.any(pattern[:, reach], axis=1)
+        if np.array_equal(new, reach):
+            break
+        reach = new
+    obs = np.any(plant.C2 != 0, axis=0)
+    while True:
+        new = obs | np.any(pattern[obs, :], axis=0)
+        if np.array_equal(new, obs):
+            break
+        obs = new
+    return reach & obs
+
+
+def _loop_closed_loop(P, K, mask):
+    """A_cl of the loop states (``mask``) and the controller: the modes the controller shapes."""
+    A, _B1, B2, _C1, C2, _D11, _D12, _D21 = P
+    Ac, Bc, Cc, Dc = K
+    Al, B2l, C2l = A[np.ix_(mask, mask)], B2[mask], C2[:, mask]
+    return np.block([[Al + B2l @ Dc @ C2l, B2l @ Cc], [Bc @ C2l, Ac]])
+
+
+# --------------------------------------------------------------------------- LMIs (one builder)
+
+
+def _sym(F):
+    return 0.5 * (F + F.T)
+
+
+def lmi_19a(P, X, Y, Xd, Yd, Ah, Bh, Ch, Dh, gamma, A_lin=None, *, bmat=np.block):
+    """The matrix of (19a) from evaluated blocks; numpy (``bmat=np.block``) or cvxpy (``cp.bmat``).
+
+    ``P = (A, B1, B2, C1, C2, D11, D12, D21)`` at (theta, Delta); X, Y, A^, B^, C^, D^ at
+    theta; ``Xd``, ``Yd`` = X_dot, Y_dot at theta_dot; ``A_lin`` = sum_j Delta_j*A^Delta_j
+    (PFTC), which adds Y*(A^Delta)'*X to phi21. Written here from the paper, independently
+    of :func:`wtftc.lpv.synthesis.lmi_19a` (``tests/test_verify_lmi.py`` pins the two
+    together). Layout, "(*)" = transpose of the term before it::
+
+        [ phi11   *      *        *    ]
+        [ phi21   phi22  *        *    ]
+        [ phi31   phi32  -gamma*I *    ]
+        [ phi41   phi42  phi43  -gamma*I]
+
+        phi11 = X_dot + X*A + B^*C2 + (*)      (X_dot once, outside the (*))
+        phi21 = A^' + Y*(A^Delta)'*X + A + B2*D^*C2
+        phi22 = -Y_dot + A*Y + B2*C^ + (*)     (Y_dot once, outside the (*))
+        phi31 = (X*B1 + B^*D21)'        phi32 = (B1 + B2*D^*D21)'
+        phi41 = C1 + D12*D^*C2          phi42 = C1*Y + D12*C^
+        phi43 = D11 + D12*D^*D21
+    """
+    A, B1, B2, C1, C2, D11, D12, D21 = P
+    nw, nz = B1.shape[1], C1.shape[0]
+    t11 = X @ A + Bh @ C2
+    phi11 = Xd + t11 + t11.T  # (19a)
+    phi21 = Ah.T + A + B2 @ Dh @ C2  # (19a)
+    if A_lin is not None:
+        phi21 = phi21 + Y @ A_lin.T @ X  # (19a), PFTC
+    t22 = A @ Y + B2 @ Ch
+    phi22 = -Yd + t22 + t22.T  # (19a)
+    phi31 = (X @ B1 + Bh @ D21).T  # (19a)
+    phi32 = (B1 + B2 @ Dh @ D21).T
+    phi41 = C1 + D12 @ Dh @ C2
+    phi42 = C1 @ Y + D12 @ Ch
+    phi43 = D11 + D12 @ Dh @ D21
+    return bmat([
+        [phi11, phi21.T, phi31.T, phi41.T],
+        [phi21, phi22, phi32.T, phi42.T],
+        [phi31, phi32, -gamma * np.eye(nw), phi43.T],
+        [phi41, phi42, phi43, -gamma * np.eye(nz)],
+    ])  # (19a)
+
+
+def lmi_19b(X, Y, *, bmat=np.block):
+    """The matrix of (19b), [[X, I], [I, Y]]; numpy or cvxpy (``bmat``)."""
+    eye = np.eye(X.shape[0])
+    return bmat([[X, eye], [eye, Y]])  # (19b)
+
+
+def lmi_19c(Xi, Yi, Ai, B1i, C1i, nw, nz, A_lin=None, *, bmat=np.block):
+    """F_ii, the theta_i^2 coefficient of (19a), block by block as in (19c).
+
+    (19a) is quadratic in theta only through X(theta)*A(theta), A(theta)*Y(theta),
+    X(theta)*B1(theta), C1(theta)*Y(theta) and (PFTC) Y(theta)*(A^Delta)'*X(theta), so::
+
+        F_ii = [[X_i*A_i + (*),  *,              *,  *],
+                [Y_i*(A^Delta)'*X_i, A_i*Y_i + (*), *,  *],
+                [(X_i*B1_i)',    0,              0,  *],
+                [0,              C1_i*Y_i,       0,  0]]
+    """
+    n = Ai.shape[0]
+    Zn = np.zeros((n, n))
+    q11 = Xi @ Ai
+    q22 = Ai @ Yi
+    q21 = Yi @ A_lin.T @ Xi if A_lin is not None else Zn
+    q31 = (Xi @ B1i).T
+    q42 = C1i @ Yi
+    return bmat([
+        [q11 + q11.T, q21.T, q31.T, np.zeros((n, nz))],
+        [q21, q22 + q22.T, np.zeros((n, nw)), q42.T],
+        [q31, np.zeros((nw, n)), np.zeros((nw, nw)), np.zeros((nw, nz))],
+        [np.zeros((nz, n)), q42, np.zeros((nz, nw)), np.zeros((nz, nz))],
+    ])  # (19c)
 
 
 def _aff(sol, key, th):
@@ -148,49 +332,84 @@ def _aff(sol, key, th):
     return out
 
 
+def _lin(cs, ts, like):
+    out = np.zeros_like(like)
+    for t, c in zip(ts, cs, strict=False):
+        out = out + t * c
+    return out
+
+
 def _lmi19a_numpy(P, sol, th, thd, gamma, A_lin=None):
-    """(19a) in numpy; ``A_lin`` = sum_j Delta_j*A^Delta_j adds the PFTC term Y*(A_lin)'*X to phi21."""
-    A, B1, B2, C1, C2, D11, D12, D21 = P
+    """(19a) in numpy from the stored solution at theta, theta_dot (``A_lin``: the PFTC's Delta term)."""
     X = _aff(sol, "X", th)
     Y = _aff(sol, "Y", th)
-    Xd = sum((t * c for t, c in zip(thd, sol["X"], strict=False)), np.zeros_like(X))
-    Yd = sum((t * c for t, c in zip(thd, sol["Y"], strict=False)), np.zeros_like(Y))
+    Xd = _lin(sol["X"], thd, X)
+    Yd = _lin(sol["Y"], thd, Y)
     Ah, Bh, Ch, Dh = (_aff(sol, k, th) for k in ("Ah", "Bh", "Ch", "Dh"))
-    nw, nz = B1.shape[1], C1.shape[0]
-    p11 = Xd + X @ A + Bh @ C2
-    p11 = p11 + p11.T
-    p21 = Ah.T + A + B2 @ Dh @ C2
-    if A_lin is not None:
-        p21 = p21 + Y @ A_lin.T @ X  # PFTC (19a)
-    p22 = -Yd + A @ Y + B2 @ Ch
-    p22 = p22 + p22.T
-    p31 = (X @ B1 + Bh @ D21).T
-    p32 = (B1 + B2 @ Dh @ D21).T
-    p41 = C1 + D12 @ Dh @ C2
-    p42 = C1 @ Y + D12 @ Ch
-    p43 = D11 + D12 @ Dh @ D21
-    F = np.block([
-        [p11, p21.T, p31.T, p41.T],
-        [p21, p22, p32.T, p42.T],
-        [p31, p32, -gamma * np.eye(nw), p43.T],
-        [p41, p42, p43, -gamma * np.eye(nz)],
-    ])
-    return 0.5 * (F + F.T)
+    return _sym(lmi_19a(P, X, Y, Xd, Yd, Ah, Bh, Ch, Dh, gamma, A_lin))
 
 
 def _lmi19b_numpy(sol, th):
-    X = _aff(sol, "X", th)
-    Y = _aff(sol, "Y", th)
-    n = X.shape[0]
-    M = np.block([[X, np.eye(n)], [np.eye(n), Y]])
-    return 0.5 * (M + M.T)
+    return _sym(lmi_19b(_aff(sol, "X", th), _aff(sol, "Y", th)))
+
+
+def _stated_tol_feas(solver: str, options: dict) -> tuple[float, str]:
+    """The solver's stated feasibility tolerance and where it comes from."""
+    key, fallback = _DEFAULT_TOL_FEAS.get(solver, ("tol_feas", 1e-8))
+    if key in options:
+        return float(options[key]), f"{solver} {key} = {float(options[key]):.0e} (solver_options)"
+    if solver == "clarabel":
+        try:
+            import clarabel
+
+            return float(clarabel.DefaultSettings().tol_feas), f"clarabel default tol_feas = " \
+                f"{float(clarabel.DefaultSettings().tol_feas):.0e}"
+        except (ImportError, AttributeError):
+            pass
+    return fallback, f"{solver} default {key} = {fallback:.0e}"
+
+
+def lmi_tolerances(ctrl, max_norm_19a: float, max_entry_19a: float) -> dict:
+    """Absolute LMI limits for a loaded controller (see the module docstring, check 3).
+
+    Parameters
+    ----------
+    ctrl : wtftc.cache.LoadedController
+    max_norm_19a : float
+        max ||(19a)||_2 over the checked points [-], for the rounding bound.
+    max_entry_19a : float
+        max |(19a)_ij| over the checked points [-]: the size of the LMI slacks s.
+
+    Returns
+    -------
+    dict
+        ``tol_feas``, ``source``, ``scale`` S, ``tol_abs`` = tol_feas*S, ``eps_rnd``,
+        ``limit_19a``, ``limit_19b``, ``margin``.
+    """
+    a = ctrl.attrs
+    m = float(a["margin"])
+    tol_feas, source = _stated_tol_feas(str(a["solver"]), json.loads(a.get("solver_options", "{}")))
+    sol = ctrl.solution
+    x_inf = max([float(np.abs(v).max()) for v in sol.values() if np.size(v)] + [float(a["gamma"])])
+    pl = ctrl.plant
+    consts = [pl.A0, pl.B1_0, pl.C1_0, pl.D11_0, *pl.A_theta, *pl.B1_theta, *pl.C1_theta, *pl.D11_theta,
+              *pl.A_delta]
+    b_inf = max([float(np.abs(c).max()) for c in consts if np.size(c)] + [float(a["norm_bound"]), m])
+    scale = max(1.0, b_inf + x_inf + max_entry_19a + m)  # ||s|| <= ||(19a)|| entrywise + m
+    n19a = 2 * pl.n + pl.nw + pl.nz
+    tol_abs = tol_feas * scale
+    eps_rnd = n19a * np.finfo(float).eps * max_norm_19a
+    return {
+        "margin": m, "tol_feas": tol_feas, "source": source, "scale": scale, "tol_abs": tol_abs,
+        "eps_rnd": eps_rnd, "limit_19a": min(-m + tol_abs, -eps_rnd), "limit_19b": max(m - tol_abs, eps_rnd),
+    }
 
 
 # --------------------------------------------------------------------------- tightness
 
 
 def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, str]:
-    """max t with the LMIs at margin t for a fixed gamma (own formulation)."""
+    """max t with the LMIs at margin t for a fixed gamma (own formulation, the :func:`lmi_19a` builder)."""
     import cvxpy as cp
 
     pl = ctrl.plant
@@ -231,6 +450,9 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
             e = e + ti * c
         return e
 
+    def a_lin(dv):
+        return sum((d * Aj for d, Aj in zip(dv, pl.A_delta, strict=True)), np.zeros((n, n)))
+
     corners = list(itertools.product(*[sorted(set(b)) for b in pl.theta_box]))
     rates = list(itertools.product(*[sorted(set(b)) for b in pl.theta_rate]))
     N = 2 * n + nw + nz
@@ -240,18 +462,8 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
     for dv in d_corners:
         Ms = Ms_by[dv] = []  # one relaxation per Delta vertex, as in synthesis
         for i in range(k):
-            Ai, B1i, C1i = pl.A_theta[i], pl.B1_theta[i], pl.C1_theta[i]
-            Xi, Yi = Xs[i], Ys[i]
-            Zn = np.zeros((n, n))
-            # theta_i^2 coefficient of (19a), block by block as in (19c)
-            q11 = Xi @ Ai
-            q22 = Ai @ Yi
-            Fii = cp.bmat([
-                [q11 + q11.T, Zn, (Xi @ B1i), np.zeros((n, nz))],
-                [Zn, q22 + q22.T, np.zeros((n, nw)), (C1i @ Yi).T],
-                [(Xi @ B1i).T, np.zeros((nw, n)), np.zeros((nw, nw)), np.zeros((nw, nz))],
-                [np.zeros((nz, n)), C1i @ Yi, np.zeros((nz, nw)), np.zeros((nz, nz))],
-            ])
+            Fii = _sym(lmi_19c(Xs[i], Ys[i], pl.A_theta[i], pl.B1_theta[i], pl.C1_theta[i], nw, nz,
+                               a_lin(dv) if passive else None, bmat=cp.bmat))
             if mode == "strict":
                 cons.append(Fii >> 0)
                 Ms.append(None)
@@ -263,8 +475,7 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
                 Ms.append(None)
     wts = [(hi - lo) ** 2 / 4 for lo, hi in pl.theta_box]
     for th, dv in itertools.product(corners, d_corners):
-        A, B1, B2, C1, C2, D11, D12, D21 = pl.matrices(th, dv)
-        A_lin = sum((d * Aj for d, Aj in zip(dv, pl.A_delta, strict=True)), np.zeros((n, n)))
+        P = pl.matrices(th, dv)
         g_v = gamma_vertex(dv)
         Ms = Ms_by[dv]
         X = aff(X0, Xs, th)
@@ -273,29 +484,12 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
         for rd in rates:
             Xd = sum((r * c for r, c in zip(rd, Xs, strict=True)), zero)
             Yd = sum((r * c for r, c in zip(rd, Ys, strict=True)), zero)
-            a11 = X @ A + Bh @ C2
-            a22 = A @ Y + B2 @ Ch
-            a21 = Ah.T + A + B2 @ Dh @ C2
-            if passive:
-                a21 = a21 + Y @ A_lin.T @ X  # PFTC (19a)
-            a31 = (X @ B1 + Bh @ D21).T
-            a32 = (B1 + B2 @ Dh @ D21).T
-            a41 = C1 + D12 @ Dh @ C2
-            a42 = C1 @ Y + D12 @ Ch
-            a43 = D11 + D12 @ Dh @ D21
-            F = cp.bmat([
-                [Xd + a11 + a11.T, a21.T, a31.T, a41.T],
-                [a21, -Yd + a22 + a22.T, a32.T, a42.T],
-                [a31, a32, -g_v * np.eye(nw), a43.T],
-                [a41, a42, a43, -g_v * np.eye(nz)],
-            ])
-            F = 0.5 * (F + F.T)
+            F = _sym(lmi_19a(P, X, Y, Xd, Yd, Ah, Bh, Ch, Dh, g_v, a_lin(dv) if passive else None, bmat=cp.bmat))
             for i, M in enumerate(Ms):
                 if M is not None:
                     F = F + wts[i] * M
             cons.append(F + t * np.eye(N) << 0)
-        G = cp.bmat([[X, np.eye(n)], [np.eye(n), Y]])
-        cons.append(0.5 * (G + G.T) - t * np.eye(2 * n) >> 0)
+        cons.append(_sym(lmi_19b(X, Y, bmat=cp.bmat)) - t * np.eye(2 * n) >> 0)
         cons += [Y << R * np.eye(n)] if passive else [X << R * np.eye(n), Y << R * np.eye(n)]
     prob = cp.Problem(cp.Maximize(t), cons)
     opts = dict(options)
@@ -311,96 +505,262 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
     return (float(t.value) if t.value is not None else float("nan")), str(prob.status)
 
 
+# --------------------------------------------------------------------------- run-time sampling
+
+
+def runtime_sampling(ctrl, sample_time: float | None = None, discretization: str | None = None
+                     ) -> tuple[float, str, str]:
+    """(h [s], method, where they come from) for the implementability checks.
+
+    Order: the arguments; the file's attrs ``sample_time`` [s] / ``discretization``;
+    the controller config named like the file (``runtime.discretization``) and the
+    default study's turbine (``measurement.sample_time``).
+    """
+    src_h = src_m = "argument"
+    h, method = sample_time, discretization
+    if h is None and "sample_time" in ctrl.attrs:
+        h, src_h = float(ctrl.attrs["sample_time"]), "file attr sample_time"
+    if method is None and "discretization" in ctrl.attrs:
+        method, src_m = str(ctrl.attrs["discretization"]), "file attr discretization"
+    if method is None:
+        from wtftc.config import load_controller as load_config
+        from wtftc.errors import ConfigError
+
+        try:
+            method = str(load_config(ctrl.name).runtime.discretization)
+        except ConfigError as exc:
+            raise ConfigError([*exc.problems, f"verify: the file stores no discretization and no controller "
+                               f"config '{ctrl.name}' gives one: pass --discretization tustin|zoh"]) from None
+        src_m = f"config '{ctrl.name}' runtime.discretization"
+    if h is None:
+        from wtftc.lpv.cli_support import default_turbine
+
+        h = float(default_turbine().measurement.sample_time)
+        src_h = "turbine measurement.sample_rate_hz (default study)"
+    if method not in ("tustin", "zoh"):
+        raise ValueError(f"discretization must be 'tustin' or 'zoh' (got {method!r})")
+    if not h > 0:
+        raise ValueError(f"sample time must be > 0 s (got {h!r})")
+    return float(h), method, f"h from {src_h}, {method} from {src_m}"
+
+
 # --------------------------------------------------------------------------- driver
 
 
-def verify_file(path, *, n_grid: int = 15, tightness: bool = True, solver: str | None = None) -> dict:
-    """Run all checks on a controller file; returns a report dict (``passed``, ``checks``, ``grid``)."""
-    import json
+def verify_file(
+    path,
+    *,
+    n_grid: int = 15,
+    tightness: bool = True,
+    solver: str | None = None,
+    sample_time: float | None = None,
+    discretization: str | None = None,
+    gamma_scale: float = 1.0,
+    progress: Progress | None = None,
+) -> dict:
+    """Run all checks on a controller file; returns a report dict.
 
+    Parameters
+    ----------
+    path : path-like
+        A controller file (``results/controllers/NAME.h5``).
+    n_grid : int
+        Grid points per parameter (vertices included) [-].
+    tightness : bool
+        Run the tightness re-solve (several seconds).
+    solver : str, optional
+        Solver of the tightness re-solve (default: the file's).
+    sample_time : float, optional
+        Run-time sample time h [s] (default: see :func:`runtime_sampling`).
+    discretization : {"tustin", "zoh"}, optional
+        Run-time discretisation (default: see :func:`runtime_sampling`).
+    gamma_scale : float
+        Check the LMIs and the H-infinity bound against ``gamma_scale*gamma`` [-]
+        (1 = the stored bound; below 1 the certificate must fail).
+    progress : callable, optional
+        ``progress(stage, done, total)`` after each grid point (stage ``"grid"``) and
+        around the tightness solve (``"tightness"``, 0 then 1 of 1). The library never prints.
+
+    Returns
+    -------
+    dict
+        ``passed`` (the certificate checks), ``implementable`` (the implementability
+        checks), ``all_passed``, ``checks`` (rows with ``kind``), ``points`` (per grid
+        point), ``tolerances``, ``sampling``, ``grid``, ``time_s``.
+    """
     from wtftc.cache import load_controller
+    from wtftc.lpv.realize import discretize
 
     t0 = time.perf_counter()
     ctrl = load_controller(Path(path))
-    gamma = ctrl.gamma
-    gamma_opt = float(ctrl.attrs.get("gamma_opt", gamma))
+    gamma = ctrl.gamma * gamma_scale
+    gamma_opt = float(ctrl.attrs.get("gamma_opt", ctrl.gamma))
     margin = float(ctrl.attrs["margin"])
+    h, method, sampling_src = runtime_sampling(ctrl, sample_time, discretization)
+    pole_limit = np.pi / h / 2.0  # half the Nyquist rate pi/h [rad/s]
     params = ctrl.parameters
     axes = [np.linspace(q.range[0], q.range[1], n_grid) for q in params]
     rate_corners = list(itertools.product(*[sorted(set(b)) for b in ctrl.plant.theta_rate]))
+    mask = loop_states(ctrl.plant)
+    state_names = list(ctrl.scaling.get("state_names", [f"x{i}" for i in range(ctrl.plant.n)]))
+    outside = [nm for nm, m_ in zip(state_names, mask, strict=False) if not m_]
+    n_pts = int(np.prod([len(ax) for ax in axes]))
     rows = []
-    worst_re, worst_norm, worst_ratio, worst_sweep_gap = -np.inf, 0.0, 0.0, 0.0
-    worst_a, worst_b, worst_rel = -np.inf, np.inf, -np.inf
-    for pt in itertools.product(*axes):
+    worst = {"re_all": -np.inf, "re_loop": -np.inf, "re_out": -np.inf, "norm": 0.0, "ratio": 0.0,
+             "sweep_gap": 0.0, "a": -np.inf, "b": np.inf, "F_norm": 0.0, "F_entry": 0.0, "cond": 0.0,
+             "fast": 0.0, "zmax": 0.0, "zneg": 0, "zneg_min": np.inf}
+    at = {}
+
+    def note(key, value, p, larger=True):
+        if (value > worst[key]) if larger else (value < worst[key]):
+            worst[key] = value
+            at[key] = p
+
+    for i_pt, pt in enumerate(itertools.product(*axes)):
         p = {q.name: float(x) for q, x in zip(params, pt, strict=True)}
         P = ctrl.generalized_plant(p)
         K = ctrl.controller(p)
         Acl, Bcl, Ccl, Dcl = closed_loop(P, K)
-        re = float(np.linalg.eigvals(Acl).real.max())
-        worst_re = max(worst_re, re)
+        ev = np.linalg.eigvals(Acl)
+        re = float(ev.real.max())
+        re_loop = float(np.linalg.eigvals(_loop_closed_loop(P, K, mask)).real.max())
+        A_out = P[0][np.ix_(~mask, ~mask)]
+        re_out = float(np.linalg.eigvals(A_out).real.max()) if A_out.size else -np.inf
+        note("re_all", re, p)
+        note("re_loop", re_loop, p)
+        note("re_out", re_out, p)
+        g_p = ctrl.gamma_at(p) * gamma_scale  # constant (AFTC) or gamma(Delta) (PFTC)
         if re < 0:
             sw = sweep_peak(Acl, Bcl, Ccl, Dcl)
             _lo, hi = hinf_norm(Acl, Bcl, Ccl, Dcl, lower=sw)
         else:
             hi = sw = float("inf")
-        th = [(p[q.name] - 0.5 * sum(q.range)) / (0.5 * (q.range[1] - q.range[0])) for q in params if q.measured]
-        de = [(p[q.name] - 0.5 * sum(q.range)) / (0.5 * (q.range[1] - q.range[0])) for q in params if not q.measured]
+        th, de = ctrl._split(p)
         A_lin = sum((d * Aj for d, Aj in zip(de, ctrl.plant.A_delta, strict=True)), np.zeros_like(ctrl.plant.A0)) \
             if de else None
-        g_p = ctrl.gamma_at(p)  # constant (AFTC) or gamma(Delta) (PFTC)
-        amax, arel = -np.inf, -np.inf
+        amax = -np.inf
         for rd in rate_corners:
             F = _lmi19a_numpy(P, ctrl.solution, th, rd, g_p, A_lin)
-            ev = np.linalg.eigvalsh(F)
-            amax = max(amax, float(ev.max()))
-            arel = max(arel, float(ev.max() / np.abs(ev).max()))
-        worst_rel = max(worst_rel, arel)
+            evF = np.linalg.eigvalsh(F)
+            amax = max(amax, float(evF[-1]))
+            worst["F_norm"] = max(worst["F_norm"], float(np.abs(evF).max()))
+            worst["F_entry"] = max(worst["F_entry"], float(np.abs(F).max()))
         bmin = float(np.linalg.eigvalsh(_lmi19b_numpy(ctrl.solution, th)).min())
-        worst_a, worst_b = max(worst_a, amax), min(worst_b, bmin)
-        worst_norm = max(worst_norm, hi)
-        worst_ratio = max(worst_ratio, hi / g_p)
+        note("a", amax, p)
+        note("b", bmin, p, larger=False)
+        note("norm", hi, p)
+        note("ratio", hi / g_p, p)
         if np.isfinite(hi):
-            worst_sweep_gap = max(worst_sweep_gap, (hi - sw) / hi)
-        rows.append({**p, "max_re": re, "hinf": hi, "sweep": sw, "lmi19a_max": amax, "lmi19b_min": bmin,
-                     "gamma_at": g_p})
-    lim = 0.1 * margin
+            worst["sweep_gap"] = max(worst["sweep_gap"], (hi - sw) / hi)
+        # implementability: I - X*Y, the realised controller's poles, its run-time discretisation
+        X, Y = _aff(ctrl.solution, "X", th), _aff(ctrl.solution, "Y", th)
+        cond = float(np.linalg.cond(np.eye(ctrl.plant.n) - X @ Y))
+        note("cond", cond, p)
+        evc = np.linalg.eigvals(K[0])
+        fast = float(np.abs(evc).max())
+        note("fast", fast, p)
+        z = np.linalg.eigvals(discretize(*K, h, method)[0])
+        zmax = float(np.abs(z).max())
+        neg = z[(z.imag == 0.0) & (z.real < 0.0)].real
+        note("zmax", zmax, p)
+        worst["zneg"] += int(neg.size > 0)
+        if neg.size:
+            note("zneg_min", float(neg.min()), p, larger=False)
+        rows.append({**p, "max_re": re, "max_re_loop": re_loop, "hinf": hi, "sweep": sw, "lmi19a_max": amax,
+                     "lmi19b_min": bmin, "gamma_at": g_p, "cond_IXY": cond, "ctrl_fastest_pole": fast,
+                     "z_max": zmax, "z_negative_real": int(neg.size)})
+        if progress is not None:
+            progress("grid", i_pt + 1, n_pts)
+
+    def where(key):
+        p = at.get(key)
+        return "" if p is None else " at " + ", ".join(f"{k} = {v:.4g}" for k, v in p.items())
+
+    tol = lmi_tolerances(ctrl, worst["F_norm"], worst["F_entry"])
+    la, lb = tol["limit_19a"], tol["limit_19b"]
+    binding_a = "-m + tol_feas*S" if la == -margin + tol["tol_abs"] else "-eps_rnd (strict LMI)"
+    binding_b = "m - tol_feas*S" if lb == margin - tol["tol_abs"] else "eps_rnd (strict LMI)"
+    rule = (f"m = {margin:.3g}, tol_feas*S = {tol['tol_feas']:.0e}*{tol['scale']:.3g} = {tol['tol_abs']:.3g} "
+            f"({tol['source']}), eps_rnd = {tol['eps_rnd']:.2g}")
+    g_txt = f"{gamma_scale:g}*gamma" if gamma_scale != 1.0 else "gamma"
     checks = [
-        {"check": "stability", "passed": worst_re < 0, "value": worst_re, "limit": "< 0",
-         "detail": f"max Re eig(A_cl) over {len(rows)} grid points"},
-        {"check": "hinf", "passed": worst_ratio <= 1 + 1e-6, "value": worst_norm,
-         "limit": f"<= gamma = {gamma:.6g}" if "gamma_f" not in ctrl.attrs else
-         f"<= gamma(Delta) in [{gamma:.4g}, {float(ctrl.attrs['gamma_f']):.4g}]",
-         "detail": f"max ||T_zw||_inf (Hamiltonian); max ratio to the bound {worst_ratio:.4f}"},
-        {"check": "hinf_sweep", "passed": bool(all(r["sweep"] <= r["hinf"] * (1 + 1e-4) for r in rows)) and worst_sweep_gap < 0.02,
-         "value": worst_sweep_gap, "limit": "sweep <= bisection, gap < 2 %",
+        {"check": "stability", "kind": "certificate",
+         "passed": bool(worst["re_all"] < 0 and worst["re_loop"] < 0), "value": worst["re_loop"],
+         "limit": "< 0 (all modes < 0 too)",
+         "detail": f"slowest closed-loop mode of the loop's own states{where('re_loop')}; all modes "
+                   f"{worst['re_all']:.3g} (outside the loop: {', '.join(outside) or 'none'})"},
+        {"check": "hinf", "kind": "certificate", "passed": worst["ratio"] <= 1 + 1e-6, "value": worst["norm"],
+         "limit": f"<= {g_txt} = {gamma:.6g}" if "gamma_f" not in ctrl.attrs else
+         f"<= {g_txt}(Delta) in [{gamma:.4g}, {float(ctrl.attrs['gamma_f']) * gamma_scale:.4g}]",
+         "detail": f"max ||T_zw||_inf (Hamiltonian); max ratio to the bound {worst['ratio']:.4f}{where('ratio')}"},
+        {"check": "hinf_sweep", "kind": "certificate",
+         "passed": bool(all(r["sweep"] <= r["hinf"] * (1 + 1e-4) for r in rows)) and worst["sweep_gap"] < 0.02,
+         "value": worst["sweep_gap"], "limit": "sweep <= bisection, gap < 2 %",
          "detail": "frequency sweep vs Hamiltonian bisection"},
-        {"check": "lmi19a", "passed": worst_a <= -lim or worst_rel <= REL_TOL, "value": worst_rel,
-         "limit": f"<= {REL_TOL:.0e} (relative)",
-         "detail": f"max lambda_max/||.|| of (19a), grid x rate vertices (numpy); absolute max {worst_a:.3g}"
-         f" ({'meets' if worst_a <= -lim else 'misses'} the absolute margin {-lim:.1g})"},
-        {"check": "lmi19b", "passed": worst_b >= lim, "value": worst_b, "limit": f">= {lim:.3g}",
-         "detail": "min eig of (19b) over grid (numpy)"},
+        {"check": "lmi19a", "kind": "certificate", "passed": bool(worst["a"] <= la), "value": worst["a"],
+         "limit": f"<= {la:.3g} = min(-m + tol_feas*S, -eps_rnd)",
+         "detail": f"max lambda_max(19a) at {g_txt}, grid x rate vertices{where('a')}; binding: {binding_a}"},
+        {"check": "lmi19b", "kind": "certificate", "passed": bool(worst["b"] >= lb), "value": worst["b"],
+         "limit": f">= {lb:.3g} = max(m - tol_feas*S, eps_rnd)",
+         "detail": f"min eig of (19b) over the grid{where('b')}; binding: {binding_b}"},
     ]
     if tightness:
+        if progress is not None:
+            progress("tightness", 0, 1)
         g_t = gamma_opt * (1 - 1e-3)
         used = solver or str(ctrl.attrs["solver"])
         tstar, st = _tightness(ctrl, g_t, used, json.loads(ctrl.attrs.get("solver_options", "{}")))
         if st == "solver_error" and used != "clarabel":  # CVXOPT fails on this max-margin form
             used = "clarabel"
             tstar, st = _tightness(ctrl, g_t, used, {})
-        checks.append({"check": "tightness", "passed": bool(np.isfinite(tstar) and tstar < margin), "value": tstar,
+        if progress is not None:
+            progress("tightness", 1, 1)
+        checks.append({"check": "tightness", "kind": "certificate",
+                       "passed": bool(np.isfinite(tstar) and tstar < margin), "value": tstar,
                        "limit": f"t* < m = {margin:.3g}",
                        "detail": f"max LMI margin at gamma_opt*(1-1e-3) = {g_t:.6g} ({used}: {st}; own formulation)"})
+    zneg_txt = (f"{worst['zneg']} of {len(rows)} grid points have a pole on the negative real axis "
+                f"(most negative z = {worst['zneg_min']:.6g}{where('zneg_min')})" if worst["zneg"] else
+                "no pole on the negative real axis")
+    checks += [
+        {"check": "cond_IXY", "kind": "implementability", "passed": bool(worst["cond"] <= COND_LIMIT),
+         "value": worst["cond"], "limit": f"<= {COND_LIMIT:.0e}",
+         "detail": f"max cond(I - X*Y) over the grid{where('cond')}"},
+        {"check": "ctrl_poles", "kind": "implementability", "passed": bool(worst["fast"] <= pole_limit),
+         "value": worst["fast"], "limit": f"<= pi/(2h) = {pole_limit:.4g} rad/s",
+         "detail": f"fastest pole max|eig(A_c)| [rad/s] of the controller (24){where('fast')}; h = {h:g} s"},
+        {"check": "discrete_poles", "kind": "implementability",
+         "passed": bool(worst["zmax"] < 1.0 and worst["zneg"] == 0), "value": worst["zmax"],
+         "limit": "max|z| < 1, none on the negative real axis",
+         "detail": f"{method} at h = {h:g} s: largest |z|{where('zmax')}; {zneg_txt}"},
+    ]
+    certified = all(c["passed"] for c in checks if c["kind"] == "certificate")
+    implementable = all(c["passed"] for c in checks if c["kind"] == "implementability")
     return {
         "file": str(path),
         "name": ctrl.name,
         "gamma": gamma,
+        "gamma_scale": gamma_scale,
         "gamma_opt": gamma_opt,
         "status": str(ctrl.attrs["status"]),
         "grid": [n_grid] * len(params),
-        "passed": all(c["passed"] for c in checks),
+        "passed": certified,
+        "implementable": implementable,
+        "all_passed": certified and implementable,
         "checks": checks,
         "points": rows,
+        "tolerances": tol,
+        "sampling": {"sample_time": h, "discretization": method, "source": sampling_src},
+        "loop_states": [nm for nm, m_ in zip(state_names, mask, strict=False) if m_],
+        "notes": [
+            f"stability: loop = {int(mask.sum())} plant states reachable from u and observable from y "
+            f"({', '.join(n_ for n_, m_ in zip(state_names, mask, strict=False) if m_)}) + {ctrl.plant.n} "
+            f"controller states; the states outside the loop ({', '.join(outside) or 'none'}) keep their own "
+            f"poles, slowest {worst['re_out']:.3g} rad/s",
+            f"LMI limits: {rule}; tol_feas*S is what the solver may leave per residual entry at status "
+            f"optimal (S = max(1, |b| + |x| + |s|), Clarabel's normalisation), eps_rnd = N*u*max||(19a)||",
+            f"implementability: {sampling_src}",
+        ],
         "time_s": time.perf_counter() - t0,
     }
 
