@@ -1,6 +1,8 @@
 """Synthesised AFTC: independent verification, cache integrity, the load_controller API.
 
-One AFTC synthesis (about 30 s on 2 cores) is shared by the module.
+One AFTC synthesis (about 30 s on 2 cores) is shared by the module. The verify tests
+show each certificate check failing on a deliberately wrong input (gamma lowered by
+1 %, a sign-flipped B^) and the implementability checks on both sides of their limit.
 """
 
 import shutil
@@ -22,7 +24,8 @@ from wtftc.cache import (
 from wtftc.config import load_controller as load_cfg
 from wtftc.lpv.cli_support import default_turbine
 from wtftc.lpv.design import SynthesisFailed, design_controller
-from wtftc.lpv.verify import closed_loop, verify_file
+from wtftc.lpv.realize import discretize
+from wtftc.lpv.verify import COND_LIMIT, closed_loop, verify_file
 from wtftc.turbine.aero import load_surface
 
 
@@ -34,6 +37,18 @@ def synthesized(tmp_path_factory):
     path = tmp_path_factory.mktemp("ctrl") / "aftc.h5"
     write_controller(path, design, key=cache_key(cfg, tb))
     return cfg, tb, design, path
+
+
+def _check(rep, name):
+    (c,) = [c for c in rep["checks"] if c["check"] == name]
+    return c
+
+
+def _with_gamma(src, dst, factor):
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as f:  # attrs are outside content_sha256: the file stays consistent
+        f.attrs["gamma"] = factor * float(f.attrs["gamma"])
+    return dst
 
 
 def test_verify_passes_on_the_synthesized_aftc(synthesized):
@@ -129,3 +144,79 @@ def test_infeasible_specification_gives_a_clear_error_and_caches_nothing(tmp_pat
     cache = tmp_path / "results" / "controllers"
     assert not (cache / "aftc.h5").exists()
     assert not any((cache / "cache").glob("*.h5"))
+
+
+def test_lmi_check_alone_rejects_gamma_lowered_by_one_percent(synthesized, tmp_path):
+    """Issue 11: (19a) with the stored matrices and gamma*0.99 must fail; at the stored gamma it holds."""
+    path = synthesized[3]
+    ok = verify_file(path, n_grid=2, tightness=False)
+    assert _check(ok, "lmi19a")["passed"] and _check(ok, "lmi19b")["passed"]
+    assert _check(ok, "lmi19a")["value"] < 0  # a strict certificate, not a tolerance
+    low = verify_file(_with_gamma(path, tmp_path / "low.h5", 0.99), n_grid=2, tightness=False)
+    assert low["gamma"] == pytest.approx(0.99 * ok["gamma"], rel=1e-12)
+    assert not _check(low, "lmi19a")["passed"] and not low["passed"]
+    # the LMI check alone: the frozen-grid norms are still below 0.99*gamma
+    assert all(_check(low, k)["passed"] for k in ("stability", "hinf", "hinf_sweep", "lmi19b"))
+    # same answer through the API's gamma_scale
+    scaled = verify_file(path, n_grid=2, tightness=False, gamma_scale=0.99)
+    assert _check(scaled, "lmi19a")["value"] == pytest.approx(_check(low, "lmi19a")["value"], rel=1e-9)
+
+
+def test_stability_reports_the_loop_mode_not_the_weight_pole(synthesized):
+    c = wtftc.load_controller(synthesized[3])
+    eps_s = float(c.weights["eps_S"])
+    rep = verify_file(synthesized[3], n_grid=3, tightness=False)
+    st = _check(rep, "stability")
+    assert rep["loop_states"] == ["omega_r", "omega_g", "theta_delta", "beta", "beta_dot", "u_d"]
+    # all modes: the slowest is the W_S weight pole at -eps_S, which no controller moves
+    assert max(r["max_re"] for r in rep["points"]) == pytest.approx(-eps_s, rel=1e-6)
+    assert st["value"] == max(r["max_re_loop"] for r in rep["points"])
+    assert st["passed"] and st["value"] < 0 and abs(st["value"] + eps_s) > 1e-6
+
+
+def test_implementability_checks_on_both_sides_of_their_limits(synthesized):
+    path = synthesized[3]
+    c = wtftc.load_controller(path)
+    rep = verify_file(path, n_grid=2, tightness=False, sample_time=0.01, discretization="tustin")
+    fast = _check(rep, "ctrl_poles")["value"]
+    # independent: the realised controller's poles, cond(I - X*Y), the Tustin poles at the 4 corners
+    pts = [dict(zip(("theta_op", "theta_f"), (r["theta_op"], r["theta_f"]), strict=True)) for r in rep["points"]]
+    ref_fast, ref_cond, ref_neg = 0.0, 0.0, 0
+    for p in pts:
+        K = c.controller(p)
+        ref_fast = max(ref_fast, float(np.abs(np.linalg.eigvals(K[0])).max()))
+        th, _ = c._split(p)
+        X = c.solution["X0"] + sum(t * Xi for t, Xi in zip(th, c.solution["X"], strict=True))
+        Y = c.solution["Y0"] + sum(t * Yi for t, Yi in zip(th, c.solution["Y"], strict=True))
+        ref_cond = max(ref_cond, float(np.linalg.cond(np.eye(c.plant.n) - X @ Y)))
+        z = np.linalg.eigvals(discretize(*K, 0.01, "tustin")[0])
+        ref_neg += int(np.any((np.abs(z.imag) == 0) & (z.real < 0)))
+    assert fast == pytest.approx(ref_fast, rel=1e-12)
+    # cond ~4e10 amplifies the rounding of X*Y (summation order) by cond*u ~ 1e-5
+    assert _check(rep, "cond_IXY")["value"] == pytest.approx(ref_cond, rel=1e-4)
+    assert _check(rep, "cond_IXY")["passed"] == (ref_cond <= COND_LIMIT)
+    assert sum(r["z_negative_real"] > 0 for r in rep["points"]) == ref_neg
+    assert _check(rep, "discrete_poles")["passed"] == (ref_neg == 0 and _check(rep, "discrete_poles")["value"] < 1)
+    # the pole limit pi/(2h) follows h: just below and just above the fastest pole
+    for factor, expect in ((0.9, False), (1.1, True)):
+        h = np.pi / (2 * factor * fast)
+        r = verify_file(path, n_grid=2, tightness=False, sample_time=h, discretization="zoh")
+        assert _check(r, "ctrl_poles")["passed"] is expect
+        assert r["sampling"] == {"sample_time": h, "discretization": "zoh", "source": r["sampling"]["source"]}
+    assert rep["implementable"] == all(_check(rep, k)["passed"] for k in ("cond_IXY", "ctrl_poles", "discrete_poles"))
+
+
+def test_verify_cli_exits_1_on_a_failed_check_with_progress(synthesized, tmp_path):
+    from typer.testing import CliRunner
+
+    from wtftc import cli
+
+    low = _with_gamma(synthesized[3], tmp_path / "low.h5", 0.99)
+    res = CliRunner().invoke(cli.app, ["verify", str(low), "--grid", "2", "--no-tightness"])
+    assert res.exit_code == 1, res.output
+    assert "internal error" not in res.output and "Traceback" not in res.output
+    assert "lmi19a" in res.stdout and "verify: FAILED" in res.stdout and "certificate FAILED" in res.stdout
+    assert "4/4 grid points" in res.output  # progress lines (no terminal: plain log lines on stderr)
+    calls = []
+    verify_file(synthesized[3], n_grid=2, tightness=False, progress=lambda *a: calls.append(a))
+    assert calls == [("grid", i, 4) for i in range(1, 5)]

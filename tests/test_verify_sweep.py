@@ -1,0 +1,45 @@
+"""The batched sweep_peak gives the numbers of the frequency-by-frequency loop it replaced (issue 17)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wtftc.lpv.verify import hinf_norm, sweep_peak
+
+
+def sweep_peak_loop(A, B, C, D, w=None) -> float:
+    """The former implementation, one frequency at a time (the reference)."""
+    if w is None:
+        w = np.logspace(-4, 4, 2000)
+    ev, V = np.linalg.eig(A)
+    Bm = np.linalg.inv(V) @ B
+    Cm = C @ V
+    peak = 0.0
+    for wi in w:
+        G = (Cm / (1j * wi - ev)) @ Bm + D
+        peak = max(peak, float(np.linalg.svd(G, compute_uv=False)[0]))
+    return peak
+
+
+def random_stable(rng, n, m, p):
+    A = rng.standard_normal((n, n))
+    A = A - (np.linalg.eigvals(A).real.max() + rng.uniform(0.01, 1.0)) * np.eye(n)
+    return A, rng.standard_normal((n, m)), rng.standard_normal((p, n)), rng.standard_normal((p, m))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_batched_sweep_equals_the_loop(seed):
+    rng = np.random.default_rng(seed)
+    A, B, C, D = random_stable(rng, n=int(rng.integers(2, 20)), m=int(rng.integers(1, 5)), p=int(rng.integers(1, 4)))
+    for w in (None, np.logspace(-3, 3, 777), np.array([0.5])):
+        ref = sweep_peak_loop(A, B, C, D, w)
+        assert sweep_peak(A, B, C, D, w) == pytest.approx(ref, rel=1e-12, abs=0.0)
+
+
+def test_sweep_is_a_lower_bound_on_the_hamiltonian_norm():
+    rng = np.random.default_rng(42)
+    A, B, C, D = random_stable(rng, 8, 2, 2)
+    sw = sweep_peak(A, B, C, D)
+    lo, hi = hinf_norm(A, B, C, D, lower=sw)
+    assert sw <= hi * (1 + 1e-9) and (hi - sw) / hi < 0.02
