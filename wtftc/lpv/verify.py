@@ -755,8 +755,9 @@ def verify_file(
         "notes": [
             f"stability: loop = {int(mask.sum())} plant states reachable from u and observable from y "
             f"({', '.join(n_ for n_, m_ in zip(state_names, mask, strict=False) if m_)}) + {ctrl.plant.n} "
-            f"controller states; the states outside the loop ({', '.join(outside) or 'none'}) keep their own "
-            f"poles, slowest {worst['re_out']:.3g} rad/s",
+            f"controller states; " + (f"the states outside the loop ({', '.join(outside)}) keep their own "
+                                      f"poles, slowest {worst['re_out']:.3g} rad/s" if outside else
+                                      "no plant state is outside the loop"),
             f"LMI limits: {rule}; tol_feas*S is what the solver may leave per residual entry at status "
             f"optimal (S = max(1, |b| + |x| + |s|), Clarabel's normalisation), eps_rnd = N*u*max||(19a)||",
             f"implementability: {sampling_src}",
@@ -770,6 +771,7 @@ def format_report(report: dict) -> list[list[str]]:
     out = []
     for c in report["checks"]:
         v = c["value"]
-        out.append([c["check"], "PASS" if c["passed"] else "FAIL", f"{v:.4g}" if isinstance(v, float) else str(v),
-                    c["limit"], c["detail"]])
+        digits = 7 if c["check"] == "discrete_poles" else 4  # |z| next to 1: 0.9999997 is not 1
+        out.append([c["check"], "PASS" if c["passed"] else "FAIL",
+                    f"{v:.{digits}g}" if isinstance(v, float) else str(v), c["limit"], c["detail"]])
     return out
