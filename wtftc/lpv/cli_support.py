@@ -27,7 +27,8 @@ def _report_lines(report: dict) -> list[str]:
     head = (f"verify {report['name']}: gamma = {report['gamma']:.4f} (gamma_opt {report['gamma_opt']:.4f}, "
             f"solver status {report['status']}), grid {' x '.join(map(str, report['grid']))}, "
             f"{report['time_s']:.1f} s")
-    table = tabulate(format_report(report), headers=["check", "result", "value", "limit", "what"], tablefmt="simple")
+    table = tabulate(format_report(report), headers=["check", "result", "value", "limit", "what"], tablefmt="simple",
+                     disable_numparse=True)  # keep the digits format_report chose (|z| next to 1)
     notes = [f"  {n}" for n in report.get("notes", [])]
     failed = [c["check"] for c in report["checks"] if not c["passed"]]
     cert = "PASSED" if report["passed"] else "FAILED"
