@@ -750,13 +750,17 @@ def synthesize_pftc(
         if improvement < passive.refine_tol:
             break
     if settings.conditioning_resolve:
-        kw = {"fixed_X": _pair(best.values, fixed)} if fixed == "X" else {"fixed_Y": _pair(best.values, fixed)}
-        res = recondition(plant, structure, settings, best.result, gamma=rule, **kw)
-        info = res.solves[-1]
-        steps.append(PFTCStep(f"conditioning-{fixed}", info.status, res.gamma if res.conditioning_used else float("nan"),
-                              info, res, res.values if res.conditioning_used else None))
-        if res.conditioning_used:
-            best = steps[-1]
+        # at the backed-off gamma, with the step-2 matrix fixed and then the other one (both LMIs): the
+        # first moves the free matrix, the second the one step 1 chose; each is kept only if cond(I - X*Y) drops
+        for which in (fixed, "Y" if fixed == "X" else "X"):
+            kw = {"fixed_X": _pair(best.values, "X")} if which == "X" else {"fixed_Y": _pair(best.values, "Y")}
+            res = recondition(plant, structure, settings, best.result, gamma=rule, **kw)
+            info = res.solves[-1]
+            used = res.conditioning_used and res.values is not best.values
+            steps.append(PFTCStep(f"conditioning-{which}", info.status, res.gamma if used else float("nan"),
+                                  info, res, res.values if used else None))
+            if used:
+                best = steps[-1]
     return done(best.status, best.gamma, best.values, two_step)
 
 

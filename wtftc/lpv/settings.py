@@ -145,7 +145,7 @@ class LPVSolver(Frozen):
         description="R_c in X, Y <= R_c*I during the re-solve [-] (scaled); our choice",
     )
     conditioning_trace_weight: float = Field(
-        1e-3, ge=0, le=10.0,
+        1e-4, ge=0, le=10.0,
         description="c in the re-solve's objective t - c*(tr X0 + tr Y0)/n [-]: keeps X, Y from growing to R_c "
         "for a little more t; our choice",
     )

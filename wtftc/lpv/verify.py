@@ -299,6 +299,35 @@ def lmi_19b(X, Y, *, bmat=np.block):
     return bmat([[X, eye], [eye, Y]])  # (19b)
 
 
+def lmi_disk(P, X, Y, Ah, Bh, Ch, Dh, radius, centre=0.0, A_lin=None, *, bmat=np.block):
+    """Closed-loop pole disk |s + q| < r in the change of variables (Chilali & Gahinet 1996), over r.
+
+    ``[[-Pi, (q/r)*Pi + A_/r], [(q/r)*Pi + A_'/r, -Pi]] < 0`` with Pi = [[X, I], [I, Y]] and
+    ``A_ = [[X*A + B^*C2, A^ + X*A_lin*Y], [A + B2*D^*C2, A*Y + B2*C^]]`` at (theta, Delta);
+    written here from Scherer, Gahinet & Chilali (1997), independently of
+    :func:`wtftc.lpv.synthesis.lmi_pole_disk`. numpy or cvxpy (``bmat``).
+    """
+    A, B1, B2, C1, C2, D11, D12, D21 = P
+    eye = np.eye(A.shape[0])
+    a12 = Ah if A_lin is None else Ah + X @ A_lin @ Y
+    Acl = bmat([[X @ A + Bh @ C2, a12], [A + B2 @ Dh @ C2, A @ Y + B2 @ Ch]])
+    Pi = bmat([[X, eye], [eye, Y]])
+    c = centre / radius
+    return bmat([[-Pi, c * Pi + Acl / radius], [c * Pi + Acl.T / radius, -Pi]])
+
+
+def lmi_disk_theta2(Xi, Yi, Ai, radius, A_lin=None, *, bmat=np.block):
+    """The theta_i^2 coefficient of :func:`lmi_disk`: A_ is quadratic in theta through X*A, A*Y
+    (and X*A_lin*Y for the PFTC); Pi is affine, so the coefficient is [[0, Q], [Q', 0]]/r with
+    ``Q = [[X_i*A_i, X_i*A_lin*Y_i], [0, A_i*Y_i]]``."""
+    n = Ai.shape[0]
+    Z = np.zeros((n, n))
+    q12 = Z if A_lin is None else Xi @ A_lin @ Yi
+    Q = bmat([[Xi @ Ai, q12], [Z, Ai @ Yi]])
+    Z2 = np.zeros((2 * n, 2 * n))
+    return bmat([[Z2, Q / radius], [Q.T / radius, Z2]])
+
+
 def lmi_19c(Xi, Yi, Ai, B1i, C1i, nw, nz, A_lin=None, *, bmat=np.block):
     """F_ii, the theta_i^2 coefficient of (19a), block by block as in (19c).
 
@@ -408,6 +437,13 @@ def lmi_tolerances(ctrl, max_norm_19a: float, max_entry_19a: float) -> dict:
 # --------------------------------------------------------------------------- tightness
 
 
+def pole_region(ctrl) -> tuple[float | None, float]:
+    """(r [rad/s] or None, q [rad/s]) of the synthesis' closed-loop pole disk, from the file's solver settings."""
+    settings = json.loads(ctrl.attrs.get("solver_settings", "{}"))
+    r = settings.get("pole_radius_rad_s")
+    return (None if r is None else float(r)), float(settings.get("pole_centre_rad_s", 0.0) or 0.0)
+
+
 def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, str]:
     """max t with the LMIs at margin t for a fixed gamma (own formulation, the :func:`lmi_19a` builder)."""
     import cvxpy as cp
@@ -474,6 +510,23 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
             else:
                 Ms.append(None)
     wts = [(hi - lo) ** 2 / 4 for lo, hi in pl.theta_box]
+    radius, centre = pole_region(ctrl)
+    Ns_by = {}
+    if radius is not None:  # the synthesis' pole disk, with the same kind of multi-convexity treatment
+        for dv in d_corners:
+            Ns = Ns_by[dv] = []
+            for i in range(k):
+                G = _sym(lmi_disk_theta2(Xs[i], Ys[i], pl.A_theta[i], radius, a_lin(dv) if passive else None,
+                                         bmat=cp.bmat))
+                if mode == "strict":
+                    cons.append(G >> 0)
+                    Ns.append(None)
+                elif mode == "relaxed":
+                    Nv = cp.Variable((4 * n, 4 * n), symmetric=True)
+                    cons += [Nv >> 0, G + Nv >> 0]
+                    Ns.append(Nv)
+                else:
+                    Ns.append(None)
     for th, dv in itertools.product(corners, d_corners):
         P = pl.matrices(th, dv)
         g_v = gamma_vertex(dv)
@@ -489,6 +542,13 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
                 if M is not None:
                     F = F + wts[i] * M
             cons.append(F + t * np.eye(N) << 0)
+        if radius is not None:
+            D = _sym(lmi_disk(P, X, Y, Ah, Bh, Ch, Dh, radius, centre, a_lin(dv) if passive else None,
+                              bmat=cp.bmat))
+            for i, Nv in enumerate(Ns_by[dv]):
+                if Nv is not None:
+                    D = D + wts[i] * Nv
+            cons.append(D + t * np.eye(4 * n) << 0)
         cons.append(_sym(lmi_19b(X, Y, bmat=cp.bmat)) - t * np.eye(2 * n) >> 0)
         cons += [Y << R * np.eye(n)] if passive else [X << R * np.eye(n), Y << R * np.eye(n)]
     prob = cp.Problem(cp.Maximize(t), cons)
@@ -608,8 +668,9 @@ def verify_file(
     rows = []
     worst = {"re_all": -np.inf, "re_loop": -np.inf, "re_out": -np.inf, "norm": 0.0, "ratio": 0.0,
              "sweep_gap": 0.0, "a": -np.inf, "b": np.inf, "F_norm": 0.0, "F_entry": 0.0, "cond": 0.0,
-             "fast": 0.0, "zmax": 0.0, "zneg": 0, "zneg_min": np.inf}
+             "fast": 0.0, "zmax": 0.0, "zneg": 0, "zneg_min": np.inf, "disk": 0.0}
     at = {}
+    radius, centre = pole_region(ctrl)
 
     def note(key, value, p, larger=True):
         if (value > worst[key]) if larger else (value < worst[key]):
@@ -627,6 +688,7 @@ def verify_file(
         A_out = P[0][np.ix_(~mask, ~mask)]
         re_out = float(np.linalg.eigvals(A_out).real.max()) if A_out.size else -np.inf
         note("re_all", re, p)
+        note("disk", float(np.abs(ev + centre).max()), p)  # the frozen closed loop's poles in |s + q| < r
         note("re_loop", re_loop, p)
         note("re_out", re_out, p)
         g_p = ctrl.gamma_at(p) * gamma_scale  # constant (AFTC) or gamma(Delta) (PFTC)
@@ -704,6 +766,11 @@ def verify_file(
          "limit": f">= {lb:.3g} = max(m - tol_feas*S, eps_rnd)",
          "detail": f"min eig of (19b) over the grid{where('b')}; binding: {binding_b}"},
     ]
+    if radius is not None:
+        checks.append({"check": "pole_region", "kind": "certificate", "passed": bool(worst["disk"] < radius),
+                       "value": worst["disk"], "limit": f"< r = {radius:g} rad/s",
+                       "detail": f"max |s + q| over the frozen closed loop's poles (q = {centre:g} rad/s), "
+                       f"the synthesis' pole disk{where('disk')}"})
     if tightness:
         if progress is not None:
             progress("tightness", 0, 1)
