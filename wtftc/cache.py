@@ -438,9 +438,10 @@ class EnsureResult:
 def ensure_controller(cfg, turbine, *, root: Path | None = None, force: bool = False, verify_fn=None) -> EnsureResult:
     """Return the cached controller for ``cfg``, synthesising (and verifying) it if needed.
 
-    ``verify_fn(design, tmp_path) -> dict`` must return a report with
-    ``passed``; a failed verification raises :class:`wtftc.lpv.design.SynthesisFailed`
-    and nothing is cached.
+    ``verify_fn(tmp_path) -> dict`` must return a report with ``all_passed``
+    (certificate and implementability, :func:`wtftc.lpv.verify.verify_file`; a
+    report with only ``passed`` is read as that); a failed verification raises
+    :class:`wtftc.lpv.design.SynthesisFailed` and nothing is cached.
     """
     from filelock import FileLock
 
@@ -481,12 +482,16 @@ def ensure_controller(cfg, turbine, *, root: Path | None = None, force: bool = F
                 report = verify_fn(Path(tmp))
             finally:
                 Path(tmp).unlink(missing_ok=True)
-            if not report.get("passed", False):
-                failed = [c["check"] for c in report.get("checks", []) if not c.get("passed")]
+            if not report.get("all_passed", report.get("passed", False)):
+                failed = [c for c in report.get("checks", []) if not c.get("passed")]
+                hint = ""
+                if any(c.get("kind") == "implementability" for c in failed):
+                    hint = ("; the controller is certified but cannot run at the sample time: set "
+                            "solver.pole_radius_rad_s and solver.conditioning_resolve (docs/lpv.md, Implementability)")
                 raise SynthesisFailed(
                     f"controller '{cfg.name}': the independent verification failed "
-                    f"({', '.join(failed) or 'see the report'}); solver status "
-                    f"'{design.result.status}'; nothing was cached"
+                    f"({', '.join(c['check'] for c in failed) or 'see the report'}); solver status "
+                    f"'{design.result.status}'{hint}; nothing was cached"
                 )
         write_controller(entry, design, key=key, verification=report)
         _atomic_copy(entry, out)
