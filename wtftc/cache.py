@@ -48,7 +48,12 @@ __all__ = [
 ]
 
 FORMAT_VERSION = 1
-_SOURCES = ("lpv", "turbine", "params.py", "cache.py", "data")
+#: The sources that shape a controller's matrices: the model, the settings, the SDPs and the
+#: plant data. Not the independent check (lpv/verify.py), the CLI glue (lpv/cli_support.py)
+#: or this module (its file layout is FORMAT_VERSION, part of the key): editing those must not
+#: re-run a half-minute synthesis that would give the same numbers.
+_SOURCES = ("lpv/model.py", "lpv/settings.py", "lpv/synthesis.py", "lpv/pftc.py", "lpv/design.py", "lpv/realize.py",
+            "turbine", "params.py", "data")
 
 
 class CacheWarning(UserWarning):
