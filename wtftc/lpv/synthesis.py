@@ -499,16 +499,21 @@ def vertices(box: Sequence[tuple[float, float]]) -> list[tuple[float, ...]]:
     return list(itertools.product(*[sorted(set(b)) for b in box]))
 
 
-def _support(expr, seed: int = 0) -> np.ndarray:
+def _support(expr, scale=(), seed: int = 0) -> np.ndarray:
     """Indices of the rows (= columns) where a symmetric affine expression can be non-zero.
 
     Found by evaluating it twice at random values of its variables (an affine
     map that is zero at two random points in general position is zero): the
     theta_i^2 coefficient of (19a) lives only on the phi22 rows when X, B1, C1
     do not depend on theta, so its relaxation matrix can be that small.
+    ``expr`` is a second difference, so exact zeros come out as rounding
+    residuals of the terms it subtracts: entries below 1e-9 of the largest
+    entry of ``scale`` (those terms, evaluated at the same point) count as zero.
+    A true coefficient that small at random values has probability zero, and
+    ``wtftc verify`` checks the LMIs between the vertices independently.
     """
     rng = np.random.default_rng(seed)
-    vs = expr.variables()
+    vs = list({v.id: v for e in (expr, *scale) for v in e.variables()}.values())
     saved = [v.value for v in vs]
     nz = np.zeros(expr.shape[0], dtype=bool)
     for _ in range(2):
@@ -516,7 +521,9 @@ def _support(expr, seed: int = 0) -> np.ndarray:
             r = rng.standard_normal(v.shape)
             v.value = r + r.T if v.attributes.get("symmetric") else r
         M = np.asarray(expr.value, dtype=float)
-        nz |= np.any(M != 0.0, axis=1) | np.any(M != 0.0, axis=0)
+        ref = max([np.abs(M).max()] + [float(np.abs(np.asarray(e.value, float)).max()) for e in scale])
+        big = np.abs(M) > 1e-9 * ref
+        nz |= np.any(big, axis=1) | np.any(big, axis=0)
     for v, old in zip(vs, saved, strict=True):
         v.value = old
     return np.flatnonzero(nz)
@@ -543,8 +550,9 @@ def _box_lmis(fn, plant: AffinePlant, mode: str, rate_vertices, margin: float, z
             em = [0.0] * k
             ep[i] = 1.0
             em[i] = -1.0
-            Fii = _sym(0.5 * (fn(ep, zero_rate) + fn(em, zero_rate)) - F0)  # (19c): theta_i^2 coefficient
-            S = _support(Fii)
+            Fp, Fm = fn(ep, zero_rate), fn(em, zero_rate)
+            Fii = _sym(0.5 * (Fp + Fm) - F0)  # (19c): theta_i^2 coefficient
+            S = _support(Fii, scale=(Fp, Fm, F0))
             if S.size == 0:
                 continue
             E = np.eye(size)[S]
