@@ -76,7 +76,8 @@ def cache_key(cfg, turbine) -> str:
     """Content address of a controller: resolved config + turbine + code version."""
     payload = {
         "controller": cfg.model_dump(mode="json"),
-        "turbine": turbine.model_dump(mode="json"),
+        # the torque law (issue 14) is a run-time controller piece: the synthesis does not use it
+        "turbine": turbine.model_dump(mode="json", exclude={"torque_control"}),
         "code": code_version(),
         "format": FORMAT_VERSION,
     }

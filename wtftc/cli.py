@@ -257,6 +257,35 @@ def synthesize(
 
 @app.command()
 @_handled
+def tune(
+    controller: Annotated[
+        list[str] | None,
+        typer.Option(help="PI controller name(s) (type reference), comma separated; default: all of them."),
+    ] = None,
+    turbine: Annotated[str, typer.Option(help="Turbine name or YAML path.")] = "sloth2010",
+) -> None:
+    """Compute the PI gains by their tuning rule; print them and the loop margins at 7 % and 15 % (issue 14)."""
+    from tabulate import tabulate
+
+    from wtftc.control.pi_tuning import tuning_report
+
+    _err("wtftc: linearising the loop at each wind and searching the gains (a few seconds)")
+    for name, res in tuning_report(_split(controller), turbine):
+        w = res.worst
+        typer.echo(f"{name}: Kp = {res.kp:.4f} deg/(rad/s), Ki = {res.ki:.4f} deg/(rad/s)/s")
+        typer.echo(f"  rule: {res.rule}")
+        typer.echo(f"  worst at {w.air_content_pct:g} % over the rule's winds: GM {w.gain_margin_db:.2f} dB, "
+                   f"PM {w.phase_margin_deg:.1f} deg ({res.binding} binds)")
+        rows = [[f"{m.air_content_pct:g}", f"{m.v:g}", f"{m.kp:.3f}", f"{m.ki:.3f}", f"{m.gain_margin_db:.2f}",
+                 f"{m.phase_margin_deg:.1f}", f"{m.crossover_rad_s:.2f}", "yes" if m.stable else "NO"]
+                for m in res.table]
+        typer.echo(tabulate(rows, headers=["air [%]", "v [m/s]", "Kp(v)", "Ki(v)", "GM [dB]", "PM [deg]",
+                                           "w_c [rad/s]", "stable"], tablefmt="simple"))
+        typer.echo("")
+
+
+@app.command()
+@_handled
 def verify(
     file: Annotated[Path, typer.Argument(help="A synthesised controller, results/controllers/NAME.h5.")],
 ) -> None:

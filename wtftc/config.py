@@ -100,17 +100,64 @@ Pair = Annotated[tuple[float, float], BeforeValidator(_pair)]
 # --------------------------------------------------------------------------- controllers
 
 
+class PITuning(Frozen):
+    """How the reference PI's gains are chosen (issue 14; :mod:`wtftc.control.pi_tuning`).
+
+    ``rule: fixed``: ``kp`` and ``ki`` as given. ``rule: margins``: the tool
+    computes them: Ki = ``ki_over_kp``*Kp and Kp the largest value for which
+    the linearised loop at ``air_content_pct`` keeps GM >= ``gain_margin_db``
+    and PM >= ``phase_margin_deg`` at every wind of ``wind_range_m_s`` (step
+    ``wind_step_m_s``).
+    """
+
+    rule: Literal["fixed", "margins"] = Field("fixed", description="'fixed': kp, ki as given; 'margins': computed by the rule")
+    gain_margin_db: float = Field(6.0, gt=0, le=40, description="minimum gain margin [dB] (margins rule)")
+    phase_margin_deg: float = Field(45.0, gt=0, lt=90, description="minimum phase margin [deg] (margins rule)")
+    ki_over_kp: float = Field(
+        0.25, gt=0, le=10, description="fixed ratio Ki/Kp [1/s] (the PI zero); benchmark: 1/4 (K_p = 4, K_i = 1)"
+    )
+    air_content_pct: float = Field(7.0, description="air content [%] the rule tunes for; 7 = the fault-free system")
+    wind_range_m_s: Pair = Field((18.0, 25.0), description="winds [m/s] the margins must hold at (full load, paper IV)")
+    wind_step_m_s: float = Field(0.5, gt=0, le=10, description="step of the wind grid [m/s]")
+    kp_search_deg_per_rad_s: Pair = Field(
+        (0.05, 50.0), description="Kp search range [deg/(rad/s)]: log scan (61 points), then bisection"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> PITuning:
+        if not 7.0 <= self.air_content_pct <= 15.0:
+            raise ValueError(f"air_content_pct must be within the fault model's 7..15 % (got {self.air_content_pct:g})")
+        lo, hi = self.wind_range_m_s
+        if not lo <= hi:
+            raise ValueError("wind_range_m_s must be increasing")
+        klo, khi = self.kp_search_deg_per_rad_s
+        if not 0 < klo < khi:
+            raise ValueError("kp_search_deg_per_rad_s must be positive and increasing")
+        return self
+
+
 class ReferenceControllerConfig(Frozen):
     """The reference gain-scheduled PI pitch controller (paper Sec. IV)."""
 
     name: str = Field("reference", description="label in results")
     type: Literal["reference"] = "reference"
-    kp: float = Field(4.0, gt=0, le=1000, description="proportional gain [deg/(rad/s)] on omega_g error; our tuning")
-    ki: float = Field(1.0, ge=0, le=1000, description="integral gain [deg/(rad/s)/s]; our tuning")
+    kp: float = Field(4.0, gt=0, le=1000, description="proportional gain [deg/(rad/s)] on omega_g error (tuning.rule fixed)")
+    ki: float = Field(1.0, ge=0, le=1000, description="integral gain [deg/(rad/s)/s] (tuning.rule fixed)")
     scheduled: bool = Field(False, description="scale the gains with the aerodynamic sensitivity dT_a/dbeta")
     schedule_reference_wind_m_s: float = Field(
         18.0, gt=0, lt=60, description="wind [m/s] at which the scheduled gains equal kp, ki; our choice (low end of full load)"
     )
+    tuning: PITuning = Field(PITuning(), description="gain rule: fixed kp/ki, or computed from margins (issue 14)")
+
+    @model_validator(mode="after")
+    def _check_tuning(self) -> ReferenceControllerConfig:
+        given = sorted({"kp", "ki"} & self.model_fields_set)
+        if self.tuning.rule == "margins" and given:
+            raise ValueError(
+                f"{' and '.join(given)} given with tuning.rule 'margins', which computes the gains; "
+                "remove them or use tuning.rule 'fixed'"
+            )
+        return self
 
 
 class LPVWeights(Frozen):

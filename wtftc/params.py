@@ -33,6 +33,7 @@ __all__ = [
     "Generator",
     "Tower",
     "Measurement",
+    "TorqueControl",
     "Turbine",
     "Wind",
     "MeanWind",
@@ -195,6 +196,39 @@ class Measurement(Frozen):
         return 1.0 / self.sample_rate_hz
 
 
+class TorqueControl(Frozen):
+    """Generator-torque law over the whole operating region, shared by every pitch controller.
+
+    Region 2 (partial load): T_g = K*omega_g^2, the benchmark's optimal-lambda
+    law (Odgaard et al. 2009, mode 1), with the pitch at its lower limit.
+    Region 2.5: linear in omega_g from K*omega_2^2 at omega_2 =
+    ``transition_start_fraction``*omega_g,nom to the rated torque at omega_3 =
+    ``transition_end_fraction``*omega_g,nom. Region 3 (full load, omega_g >=
+    omega_3): the constant rated torque of the paper. The law is continuous in
+    omega_g, so the hand-over needs no mode switch (no bump). See
+    :mod:`wtftc.control.torque` and ``docs/simulator.md``.
+    """
+
+    partial_load: bool = Field(
+        True, description="use the partial-load law below rated; false: constant rated torque at every speed (paper)"
+    )
+    optimal_gain: float | None = Field(
+        None, gt=0, description="K [N m s^2/rad^2] of T_g = K*omega_g^2; null: from the Cp surface at beta_min"
+    )
+    transition_start_fraction: float = Field(
+        0.80, gt=0, lt=1, description="omega_2/omega_g,nom [-]: end of region 2, start of region 2.5; our choice"
+    )
+    transition_end_fraction: float = Field(
+        0.98, gt=0, lt=1, description="omega_3/omega_g,nom [-]: rated torque reached (region 3); our choice"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> TorqueControl:
+        if self.transition_end_fraction <= self.transition_start_fraction:
+            raise ValueError("transition_end_fraction must exceed transition_start_fraction")
+        return self
+
+
 class Turbine(Frozen):
     """The whole plant of paper Sec. II."""
 
@@ -206,6 +240,7 @@ class Turbine(Frozen):
     generator: Generator = Generator()
     tower: Tower = Tower()
     measurement: Measurement = Measurement()
+    torque_control: TorqueControl = TorqueControl()
 
 
 # --------------------------------------------------------------------------- wind

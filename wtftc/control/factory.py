@@ -108,4 +108,10 @@ def build_controller(cfg: Any, turbine: Turbine, scenario: Scenario) -> Controll
             [f"controller '{getattr(cfg, 'name', '?')}': type: unknown controller type "
              f"'{kind}' (expected one of {', '.join(sorted(BUILDERS))})"]
         ) from None
-    return builder(cfg, turbine, scenario)
+    spec = builder(cfg, turbine, scenario)
+    # every pitch controller runs with the turbine's torque law (partial load, issue 14)
+    from dataclasses import replace
+
+    from wtftc.control.torque import torque_params
+
+    return replace(spec, torque_params=torque_params(turbine, surface_for(turbine)))

@@ -177,8 +177,10 @@ def reference_pi_from_config(cfg, turbine, surface, *, initial_wind: float) -> C
     Parameters
     ----------
     cfg : ReferenceControllerConfig
-        ``kp`` [deg/(rad/s)], ``ki`` [deg/(rad/s)/s], ``scheduled``,
-        ``schedule_reference_wind_m_s`` [m/s].
+        ``kp`` [deg/(rad/s)], ``ki`` [deg/(rad/s)/s] or ``tuning`` (the rule that
+        computes them, :mod:`wtftc.control.pi_tuning`), ``scheduled``,
+        ``schedule_reference_wind_m_s`` [m/s]. The gains and their margins go
+        into ``spec.info`` (recorded with every case).
     turbine : wtftc.params.Turbine
     surface : wtftc.turbine.aero.CpSurface
     initial_wind : float
@@ -186,20 +188,30 @@ def reference_pi_from_config(cfg, turbine, surface, *, initial_wind: float) -> C
     """
     from wtftc.turbine.operating_point import operating_point
 
-    op = operating_point(float(initial_wind), turbine, surface)
+    try:
+        op = operating_point(float(initial_wind), turbine, surface)
+        beta0 = max(op.beta, turbine.pitch.min_angle)
+    except ValueError:  # below rated: the pitch starts at its lower limit (issue 14)
+        beta0 = turbine.pitch.min_angle
+    t_g = turbine.generator.rated_torque  # the constant full-load torque (the torque law overrides it)
     sb = sf = None
     if cfg.scheduled:
         sb, sf = gain_schedule(turbine, surface, reference_wind=cfg.schedule_reference_wind_m_s)
+    from wtftc.control.pi_tuning import pi_gains
+
+    tuned = pi_gains(cfg, turbine, surface)  # the rule's gains (or the fixed ones) and their margins
     p = turbine.pitch
-    return reference_pi(
-        kp=cfg.kp,
-        ki=cfg.ki,
+    spec = reference_pi(
+        kp=tuned.kp,
+        ki=tuned.ki,
         rated_generator_speed=turbine.generator.rated_speed,
         beta_min_deg=p.min_angle_deg,
         beta_max_deg=p.max_angle_deg,
-        generator_torque=float(op.T_g),
-        beta0_deg=math.degrees(op.beta),
+        generator_torque=float(t_g),
+        beta0_deg=math.degrees(beta0),
         schedule_beta_deg=sb,
         schedule_factor=sf,
         name=cfg.name,
     )
+    spec.info.update(tuned.info())
+    return spec

@@ -68,6 +68,10 @@ class ControllerSpec:
         Initial float64 state vector (copied before each run).
     info : dict
         Free-form metadata recorded with the results.
+    torque_params : numpy.ndarray
+        The generator-torque law shared by every pitch controller
+        (:func:`wtftc.control.torque.torque_params`, partial load and the
+        transition, issue 14); empty: the controller's own torque reference.
     """
 
     name: str
@@ -75,3 +79,4 @@ class ControllerSpec:
     params: np.ndarray
     state0: np.ndarray
     info: dict = field(default_factory=dict)
+    torque_params: np.ndarray = field(default_factory=lambda: np.zeros(0))

@@ -44,6 +44,7 @@ import numpy as np
 from wtftc import _jit  # noqa: F401
 from wtftc.control.lpv_runtime import lpv_step
 from wtftc.control.pi import pi_step
+from wtftc.control.torque import TQ_ENABLED, steady_state, torque_law
 from wtftc.params import Scenario, Turbine
 from wtftc.sim.interface import (
     KIND_CONSTANT,
@@ -214,8 +215,12 @@ def plant_params(turbine: Turbine, scenario: Scenario, surface: CpSurface) -> np
 
 
 @nb.njit(cache=True)
-def _controller_step(kind, t, y, state, params, u):
-    """Dispatch to the controller's compiled step (see :mod:`wtftc.sim.interface`)."""
+def _controller_step(kind, t, y, state, params, u, tq):
+    """Dispatch to the controller's compiled step (see :mod:`wtftc.sim.interface`).
+
+    ``tq``: the torque law of :mod:`wtftc.control.torque` (empty: none); when
+    enabled it sets the torque reference of the PI and LPV controllers.
+    """
     if kind == KIND_PI:
         pi_step(t, y, state, params, u)
     elif kind == KIND_LPV:
@@ -223,6 +228,8 @@ def _controller_step(kind, t, y, state, params, u):
     else:  # KIND_CONSTANT
         for i in range(N_U):
             u[i] = params[i]
+    if kind != KIND_CONSTANT and tq.shape[0] > 0 and tq[TQ_ENABLED] > 0.5:
+        u[U_T_G] = torque_law(y[Y_OMEGA_G], tq)  # partial load and transition (issue 14)
 
 
 @nb.njit(cache=True)
@@ -570,6 +577,7 @@ def _run(
     decimation,
     out_f,
     out_b,
+    tq,
 ):
     """The time loop. Returns (status, k_end, ise_omega_g, ise_beta_dot).
 
@@ -644,7 +652,7 @@ def _run(
         y[Y_V_TRUE] = aer[2]
         y[Y_THETA_F_TRUE] = th_f
         y[Y_TS] = ts
-        _controller_step(kind, t, y, cstate, cparams, u)
+        _controller_step(kind, t, y, cstate, cparams, u, tq)
         tg_ref = min(max(u[U_T_G], 0.0), p[P_TG_MAX])
         if k % decimation == 0:
             out_f[k_out, 0] = t
@@ -758,21 +766,39 @@ def _alpha_timeline(scenario: Scenario, turbine: Turbine, t: np.ndarray) -> np.n
             out[:, i] = ac.alpha(0.0, turbine.pitch)
         else:
             out[:, i] = [ac.alpha(float(tt), turbine.pitch) for tt in t]
-    return np.clip(out, 0.0, 1.0)
+    # the air-content model (6) is defined for alpha in [0, 1] (7..15 %); the config rejects
+    # anything outside, so a value here that is outside is a bug, never a silent clamp (issue 14)
+    if not np.all((out >= -1e-12) & (out <= 1.0 + 1e-12)):
+        raise ValueError(
+            f"scenario '{scenario.name}': fault level alpha outside the model's [0, 1] "
+            f"(got {float(out.min()):g}..{float(out.max()):g})"
+        )
+    return np.clip(out, 0.0, 1.0)  # rounding only
 
 
 def initial_state(turbine: Turbine, surface: CpSurface, v0: float, plant: np.ndarray) -> np.ndarray:
-    """Steady state at the rotor wind v0 [m/s] (full-load trajectory; pitch clamped below rated)."""
+    """Steady state at the rotor wind v0 [m/s].
+
+    Above rated: the full-load trajectory (rated speed, constant torque). Below
+    rated: with the partial-load torque law, its steady state at beta_min
+    (:func:`wtftc.control.torque.steady_state`); without it, rated speed and
+    torque with the pitch clamped at beta_min (the rotor then decelerates).
+    """
     x = np.zeros(N_X)
     w_r, w_g, t_g, _ = steady_aero_torque(turbine)
     try:
         op = operating_point(v0, turbine, surface)
         beta = op.beta
         theta = op.theta_delta
+        if beta < turbine.pitch.min_angle:
+            raise ValueError("below rated: the full-load pitch is under beta_min")
     except ValueError:
         beta = turbine.pitch.min_angle
         d = turbine.drive_train
         theta = d.gear_ratio * (d.generator_friction * w_g + t_g) / (d.efficiency * d.torsion_stiffness)
+        if turbine.torque_control.partial_load:
+            ss = steady_state(v0, turbine, surface)
+            w_r, w_g, t_g, theta = ss.omega_r, ss.omega_g, ss.T_g, ss.theta_delta
     x[X_WR], x[X_WG], x[X_TH] = w_r, w_g, theta
     x[X_B : X_B + 3] = min(max(beta, turbine.pitch.min_angle), turbine.pitch.max_angle)
     x[X_TG] = t_g
@@ -907,6 +933,7 @@ def simulate(
         x, pin.plant, pin.surface.packed, n, n_sub, pin.wind.v_rotor, pin.alpha, pin.noise,
         pin.phi_dt, pin.gam_dt, pin.phi_tw, pin.gam_tw, pin.phi_dh, pin.gam_dh, pin.gsl_dt, pin.gsl_tw, pin.fac_cum, pin.d_pitch, pin.d_conv,
         int(controller.kind), cparams, cstate, u0, decimation, out_f, out_b,
+        np.ascontiguousarray(controller.torque_params, dtype=np.float64),
     )
     kernel_time = time.perf_counter() - t_k
     kernel_cpu = time.thread_time() - c_k

@@ -197,6 +197,7 @@ def reference_simulate(
     hist_g = [u[U_T_G]]
     cstate = np.array(controller.state0, dtype=np.float64, copy=True)
     cparams = np.ascontiguousarray(controller.params, dtype=np.float64)
+    tq = np.ascontiguousarray(controller.torque_params, dtype=np.float64)  # torque law (issue 14)
     n_rhs = 0
 
     def active(t_now: float, delay: float) -> int:
@@ -218,7 +219,7 @@ def reference_simulate(
         wn = (1.0 - al) * p[P_WN0] + al * p[P_WN1]
         y[Y_THETA_F_TRUE] = float(np.mean(wn**2))
         y[Y_TS] = ts
-        _controller_step(int(controller.kind), t0, y, cstate, cparams, u)
+        _controller_step(int(controller.kind), t0, y, cstate, cparams, u, tq)
         hist_t.append(t0)
         hist_b.append(u[:3].copy())
         hist_g.append(min(max(u[U_T_G], 0.0), p[P_TG_MAX]))
