@@ -40,7 +40,7 @@ from pydantic import BaseModel, BeforeValidator, Field, ValidationError, model_v
 
 from wtftc.control.fault_estimator_settings import FaultEstimatorSettings
 from wtftc.errors import ConfigError
-from wtftc.params import Frozen, Scenario, Turbine
+from wtftc.params import Frozen, PitchSystem, Scenario, Turbine
 from wtftc.yamlio import LineDict, load_yaml, origin_of
 
 __all__ = [
@@ -723,8 +723,12 @@ def _turbine_checks(t: Turbine, data: Any, prefix: tuple[Any, ...], fb: str) -> 
     return out
 
 
-def _scenario_checks(s: Scenario, data: Any, prefix: tuple[Any, ...], fb: str) -> list[str]:
+def _scenario_checks(
+    s: Scenario, data: Any, prefix: tuple[Any, ...], fb: str, pitch: PitchSystem | None = None
+) -> list[str]:
+    """Semantic checks of a scenario; ``pitch`` sets the air-content range (default: the paper's 7..15 %)."""
     out: list[str] = []
+    pitch = pitch if pitch is not None else PitchSystem()
 
     def at(*loc: Any) -> tuple[str, str]:
         return _where(data, loc, fb), _dotted(prefix + loc)
@@ -745,6 +749,7 @@ def _scenario_checks(s: Scenario, data: Any, prefix: tuple[Any, ...], fb: str) -
     timelines = [(("air_content",), s.air_content)]
     if s.air_content_per_blade is not None:
         timelines = [(("air_content_per_blade", i), a) for i, a in enumerate(s.air_content_per_blade)]
+    lo, hi = pitch.air_content_fault_free_pct, pitch.air_content_high_air_pct
     for loc, a in timelines:
         for key in ("value_pct", "before_pct"):
             v = getattr(a, key)
@@ -754,11 +759,26 @@ def _scenario_checks(s: Scenario, data: Any, prefix: tuple[Any, ...], fb: str) -
                     f"{w}: {k}: likely unit slip: this key is in percent; {v:g} looks like a fraction "
                     f"({v * 100:g} %) (got {v:g}; expected e.g. 7 or 15; use value_alpha for alpha in [0, 1])"
                 )
+            elif v is not None and not lo <= v <= hi:
+                # (6) is defined between the fault-free and high-air points only; the kernel
+                # used to clamp silently, so 40 % ran as 15 % while the row said 40 (issue 14)
+                w, k = at(*loc, key)
+                out.append(
+                    f"{w}: {k}: outside the air-content model (6), defined for {lo:g}..{hi:g} % "
+                    f"(alpha in [0, 1]) (got {v:g}; expected {lo:g}..{hi:g} %)"
+                )
         for key in ("t_s", "t1_s", "t2_s"):
             v = getattr(a, key)
             if v is not None and v > s.duration:
                 w, k = at(*loc, key)
                 out.append(f"{w}: {k}: after the end of the run (got {v:g} s; expected <= duration = {s.duration:g} s)")
+    de = s.diagnosis_error
+    if de is not None and de.kind == "false_alarm" and not lo <= de.reported_air_content_pct <= hi:
+        w, k = at("diagnosis_error", "reported_air_content_pct")
+        out.append(
+            f"{w}: {k}: outside the air-content model (6), defined for {lo:g}..{hi:g} % "
+            f"(got {de.reported_air_content_pct:g}; expected {lo:g}..{hi:g} %)"
+        )
     return out
 
 
@@ -914,6 +934,17 @@ def _build_study(data: LineDict) -> tuple[Study | None, list[str]]:
                 f"{_where(data, (key, 'scenario'), src)}: {key}.scenario: not in this study's scenarios "
                 f"(got '{ref.scenario}'; expected one of: {', '.join(spec.scenarios)})"
             )
+    if turbine is not None:  # the air-content range of the study's own turbine (scenarios alone: 7..15 %)
+        lo, hi = turbine.pitch.air_content_fault_free_pct, turbine.pitch.air_content_high_air_pct
+        for name, s in scenarios.items():
+            vals = [v for a in s.blade_air_content() for v in (a.value_pct, a.before_pct) if v is not None]
+            bad = [v for v in vals if not lo <= v <= hi]
+            if bad:
+                i = spec.scenarios.index(name)
+                problems.append(
+                    f"{_where(data, ('scenarios', i), src)}: scenarios[{i}]: air content outside the turbine's "
+                    f"model (6) range (got {bad[0]:g} %; expected {lo:g}..{hi:g} %)"
+                )
     for i, v in enumerate(spec.mean_wind_levels_m_s or []):
         if (msg := _check_wind(v, _where(data, ("mean_wind_levels_m_s", i), src), f"mean_wind_levels_m_s[{i}]")) is not None:
             problems.append(msg)

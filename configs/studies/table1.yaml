@@ -3,7 +3,7 @@
 name: table1
 description: "Sloth et al. (2010) Table I: AFTC, PFTC and reference PI at 7 % and 15 % air"
 turbine: sloth2010
-controllers: [aftc, pftc, reference]
+controllers: [aftc, pftc, reference, benchmark_pi]   # benchmark_pi: the benchmark gains (Kp = 4, Ki = 1), an extra row (issue 14)
 scenarios: [nominal7, fault15]
 seeds: 1                           # the paper shows one run per case
 root_seed: 2010                    # recorded with the results

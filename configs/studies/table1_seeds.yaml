@@ -4,7 +4,7 @@
 name: table1_seeds
 description: "Table I over 5 seeds (mean +- 95 % CI): is AFTC vs PFTC more than seed noise?"
 turbine: sloth2010
-controllers: [aftc, pftc, reference]
+controllers: [aftc, pftc, reference, benchmark_pi]   # benchmark_pi: the benchmark gains (Kp = 4, Ki = 1), an extra row (issue 14)
 scenarios: [nominal7, fault15]
 seeds: 5                           # five wind/noise realisations: 95 % CIs on every ratio
 root_seed: 2010                    # recorded with the results

@@ -21,6 +21,15 @@ At every sample (100 Hz):
    T_g = the constant full-load torque. While beta_ref is clipped, the controller
    state is updated only if that moves the output back toward the range
    (conditional-update anti-windup; below-rated gusts drive the pitch to beta_min).
+   Issue 14, partial load: once the reference is clipped at beta_min with the measured
+   omega_g below omega_g,nom (the torque law of :mod:`wtftc.control.torque` then sets the
+   speed), a latch (state n + 3) holds the output at beta_min until omega_g reaches
+   omega_g,nom, and the controller state tracks the equilibrium that outputs beta_min
+   (:func:`_tracking_state`, bumpless transfer), so the pitch takes over from beta_min.
+   Without it the conditional update accepted every noisy step "toward the range" and
+   ratcheted the state up, and the D-term on the noisy measurements poked the reference
+   above beta_min: on a 9 -> 16 m/s ramp 18 samples with |d beta_ref| > 0.5 deg (max 1.75)
+   before the pitch took over (``tests/test_partial_load.py``).
 
 The LPV model is in deviations from the steady trajectory, hence the
 beta_op offsets in 3 and 4 (beta_op tabulated from the cache file). They use a
@@ -50,7 +59,7 @@ Parameter vector layout (``params``, float64), header of ``_H`` entries, then bl
     X, Y0, Y1, Y2, Ah0..2, Bh0..2 (n x 3), Ch0..2 (1 x n), Dh0..2 (1 x 3),
     A0, A1, A2, B2 (n x 1), C2 (3 x n); then the estimator and diagnosis-error parameters.
 
-State vector: [x_c (n), beta_ref_prev, v_off, theta_f, wind estimator state, fault estimator
+State vector: [x_c (n), beta_ref_prev, v_off, theta_f, partial-load latch (0/1), wind estimator state, fault estimator
 state, diagnosis-error state]. ``theta_f`` (index n + 2, also ``spec.info["theta_f_index"]``) is
 the fault parameter the controller scheduled on at the last sample [rad^2/s^2], after the
 diagnosis error and the clip: the kernel does not record it, so tests read it from the state.
@@ -164,6 +173,32 @@ def _discretize(Ac, Bc, Cc, Dc, h, method):
 
 
 @nb.njit(cache=True)
+def _tracking_state(Ad, Bd, Cd, Dd, ys, u_t):
+    """Issue 14: the controller equilibrium that outputs u_t (synthesis units) at the measured ys.
+
+    Solves x = Ad x + Bd [e, ys1, ys2], u_t = Cd x + Dd [e, ys1, ys2] for (x, e): the state the
+    controller would hold if a steady speed error e kept its output at u_t. Tracked while the
+    partial-load latch holds the pitch at beta_min, so the hand-over at rated speed starts from
+    beta_min without a bump (e ~ 0 through the near-integral W_S).
+    """
+    n = Ad.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    r = np.zeros(n + 1)
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = -Ad[i, j]
+        M[i, i] += 1.0
+        M[i, n] = -Bd[i, 0]
+        r[i] = Bd[i, 1] * ys[1] + Bd[i, 2] * ys[2]
+    for j in range(n):
+        M[n, j] = Cd[0, j]
+    M[n, n] = Dd[0, 0]
+    r[n] = u_t - Dd[0, 1] * ys[1] - Dd[0, 2] * ys[2]
+    z = np.linalg.solve(M, r)
+    return z[:n]
+
+
+@nb.njit(cache=True)
 def lpv_step(t, y, state, params, u):
     """Kernel step of the LPV controller; layouts in the module docstring."""
     n = int(params[0])
@@ -217,7 +252,19 @@ def lpv_step(t, y, state, params, u):
     # reference is clipped at a pitch limit and the update would push further into it
     br = b_op + params[16] * us
     clipped = min(max(br, params[7]), params[8])
-    if clipped == br:
+    # issue 14, partial load: latched at beta_min from the first clipped sample below rated
+    # speed until omega_g reaches omega_g,nom; output held, state frozen (module docstring, 4.)
+    ip = n + 3  # the latch
+    if state[ip] > 0.5 and y[Y_OMEGA_G] < params[4]:
+        clipped = params[7]
+        br = clipped
+    elif br < params[7] and y[Y_OMEGA_G] < params[4]:
+        state[ip] = 1.0
+    else:
+        state[ip] = 0.0
+    if state[ip] > 0.5:
+        state[:n] = _tracking_state(Ad, Bd, Cd, Dd, ys, (params[7] - b_op) / params[16])
+    elif clipped == br:
         state[:n] = Ad @ xc + Bd @ ys
     else:
         xn = Ad @ xc + Bd @ ys
@@ -381,8 +428,8 @@ def build_lpv_controller(cfg, turbine, scenario) -> ControllerSpec:
         offset_time_constant=float(getattr(rt, "offset_time_constant_s", 30.0)),
     )
     f0 = ctrl.parameters[1].range[1]  # fault-free omega_n,0^2 until the first sample
-    parts = [np.zeros(n), [np.interp(v0, ctrl.trajectory["v"], ctrl.trajectory["beta"]), v0, f0]]
-    off = n + 3
+    parts = [np.zeros(n), [np.interp(v0, ctrl.trajectory["v"], ctrl.trajectory["beta"]), v0, f0, 0.0]]
+    off = n + 4
     if wp is not None:
         from wtftc.control.wind_estimator import wind_estimator_state0
 

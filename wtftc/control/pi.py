@@ -196,7 +196,12 @@ def reference_pi_from_config(cfg, turbine, surface, *, initial_wind: float) -> C
     t_g = turbine.generator.rated_torque  # the constant full-load torque (the torque law overrides it)
     sb = sf = None
     if cfg.scheduled:
-        sb, sf = gain_schedule(turbine, surface, reference_wind=cfg.schedule_reference_wind_m_s)
+        # the schedule spans the winds the tuning rule checked (held flat outside): extrapolating
+        # 1/|dT_a/dbeta| toward rated multiplied the gains ~2.5x at 13 m/s and limit-cycled (issue 14)
+        lo, hi = cfg.tuning.wind_range_m_s
+        n = max(int(round((hi - lo) / cfg.tuning.wind_step_m_s)), 1)
+        sb, sf = gain_schedule(turbine, surface, reference_wind=cfg.schedule_reference_wind_m_s,
+                               winds=np.linspace(lo, hi, n + 1))
     from wtftc.control.pi_tuning import pi_gains
 
     tuned = pi_gains(cfg, turbine, surface)  # the rule's gains (or the fixed ones) and their margins
