@@ -464,9 +464,44 @@ def table(
         _err(f"wtftc: wrote {md} and {csv}")
         return
     tab = build_table1(load_metrics(loc.path), normalize=loc.normalize, secondary=loc.secondary)
+    from wtftc.report import pi_notes
+
+    tab.notes.extend(pi_notes(loc.path, tab))  # issue 14: the PIs' gains, margins and claim 3
     md, csv = write_table1(tab, loc.path)
     typer.echo(tab.markdown(), nl=False)
     _err(f"wtftc: wrote {md} and {csv}")
+    _below_rated_table(study, loc)
+
+
+def _below_rated_table(study: str, loc) -> None:
+    """Issue 14: the share of each metric from below-rated time; prints it, writes below_rated.md."""
+    from wtftc.below_rated import share_table, shares_markdown
+    from wtftc.config import load_study
+    from wtftc.report import study_location  # noqa: F401 - same location as the table
+    from wtftc.sim.runner import _atomic_write
+    from wtftc.turbine.aero import load_surface
+
+    try:
+        turbine = load_study(study).turbine
+    except (ConfigError, FileNotFoundError):  # a bare results folder: its recorded turbine
+        import h5py
+
+        from wtftc.params import Turbine
+
+        files = sorted((loc.path / "cases").glob("*.h5"))
+        if not files:
+            return
+        with h5py.File(files[0], "r") as f:
+            turbine = Turbine.model_validate_json(f.attrs["turbine_json"])
+    rows = share_table(loc.path, turbine, load_surface(turbine.aerodynamics), loc.normalize)
+    if not rows:
+        return
+    md = shares_markdown(rows, loc.normalize)
+    typer.echo("")
+    typer.echo(md, nl=False)
+    out = loc.path / "below_rated.md"
+    _atomic_write(out, md.encode())
+    _err(f"wtftc: wrote {out}")
 
 
 PLOT_KINDS = ("cp", "fig5", "sweep", "timeseries")

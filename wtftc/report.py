@@ -428,3 +428,53 @@ def plot_study(what: str, study: str | Path, *, out: Path | None = None) -> list
             for cid in df.case_id
         ]
     raise ValueError(f"unknown plot '{what}' (expected fig5, sweep or timeseries)")
+
+
+# --------------------------------------------------------------------------- issue 14: PI notes
+
+
+def pi_notes(study_dir: Path, tab: Table1) -> list[str]:
+    """Notes for Table I's PI rows: each PI's gains, tuning rule and margins, and claim 3.
+
+    Read from the ``controller_info_json`` attribute of the first case file of each
+    PI controller (``type: reference``), where :func:`wtftc.control.pi.reference_pi_from_config`
+    recorded them.
+    """
+    import json
+
+    import h5py
+
+    notes: list[str] = []
+    seen: set[str] = set()
+    for p in sorted((Path(study_dir) / "cases").glob("*.h5")):
+        with h5py.File(p, "r") as f:
+            if str(f.attrs.get("controller_type")) != "reference":
+                continue
+            name = str(f.attrs["controller"])
+            if name in seen:
+                continue
+            seen.add(name)
+            info = json.loads(f.attrs["controller_info_json"])
+        if "margins" not in info:
+            continue
+        by_air: dict[float, list[str]] = {}
+        for m in info["margins"]:
+            by_air.setdefault(m["air_content_pct"], []).append(
+                f"{m['v_m_s']:g} m/s {m['gm_db']:.1f} dB/{m['pm_deg']:.0f} deg" + ("" if m["stable"] else " UNSTABLE")
+            )
+        marg = "; ".join(f"at {a:g} %: " + ", ".join(v) for a, v in sorted(by_air.items()))
+        extra = (" Extra row, not in the paper: the public benchmark's gains (Odgaard et al. 2009); its paper "
+                 "columns repeat the paper's PI.") if name == "benchmark_pi" else ""
+        notes.append(f"{name}: Kp = {info['kp']:.3f} deg/(rad/s), Ki = {info['ki']:.3f} deg/(rad/s)/s "
+                     f"({info['tuning_rule']}); linearised GM/PM {marg}.{extra}")
+    fr = tab.frame
+    for name in sorted(seen):
+        g = fr[fr.controller == name]
+        if len(g.air_content_pct.unique()) < 2:
+            continue
+        lo, hi = g[g.air_content_pct == g.air_content_pct.min()], g[g.air_content_pct == g.air_content_pct.max()]
+        e = float(hi.speed_error_norm.iloc[0] / lo.speed_error_norm.iloc[0])
+        b = float(hi.pitch_rate_norm.iloc[0] / lo.pitch_rate_norm.iloc[0])
+        notes.append(f"claim 3 (the PI degrades badly at 15 %), {name}: 15 % / 7 % = {e:.2f}x int e^2 and {b:.2f}x "
+                     f"int beta_dot^2 (paper's PI: {1.79 / 1.59:.2f}x and {10.71 / 1.17:.2f}x)")
+    return notes
