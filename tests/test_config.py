@@ -36,6 +36,7 @@ BAD_CASES = {
     "negative_inertia": (4, "drive_train.rotor_inertia", "expected > 0"),
     "air_content_over_100": (6, "air_content.value_pct", "expected <= 100"),
     "air_content_negative": (6, "air_content.value_pct", "expected >= 0"),
+    "air_content_outside_model": (6, "air_content.value_pct", "got 40; expected 7..15 %"),
     "wind_outside_cp": (8, "wind.mean.speeds[1]", "got 45 m/s; expected 3..40 m/s"),
     "lpv_wind_range_outside_cp": (6, "scheduling.wind_range_m_s[0]", "aerodynamic surface"),
     "unit_slip_pitch_rate": (4, "pitch.rate_limit_deg_s", "0.17 rad/s would be 9.74 deg/s"),
@@ -45,7 +46,7 @@ BAD_CASES = {
     "unit_slip_efficiency_percent": (4, "generator.efficiency", "looks like percent"),
     "unit_slip_omega_3p_hz": (6, "weights.omega_3p", "looks like Hz"),
     "unknown_scenario_name": (6, "scenarios[1]", "did you mean 'fault15'? expected one of: "),
-    "unknown_controller_name": (5, "controllers[1]", "expected one of: aftc, aftc_oracle, pftc, reference"),
+    "unknown_controller_name": (5, "controllers[1]", "expected one of: aftc, aftc_oracle, benchmark_pi, pftc, reference"),
     "unknown_turbine_name": (3, "turbine", "unknown turbine 'sloth2011'"),
     "unknown_controller_type": (3, "type", "expected one of: 'reference', 'lpv'"),
     "duplicate_key": (6, "rotor_inertia", "duplicate key (first at line 4"),
@@ -200,7 +201,7 @@ def test_controllers_resolve_to_the_union():
 
 def test_table1_study_is_resolved():
     st = config.load_study("table1")
-    assert list(st.controllers) == ["aftc", "pftc", "reference"]
+    assert list(st.controllers) == ["aftc", "pftc", "reference", "benchmark_pi"]  # benchmark_pi: issue 14
     assert list(st.scenarios) == ["nominal7", "fault15"]
     assert isinstance(st.turbine, Turbine)
     assert st.duration == 5000.0 and all(s.duration == 5000.0 for s in st.scenarios.values())

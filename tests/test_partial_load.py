@@ -8,7 +8,15 @@ from _simhelp import QUIET, SURF, TURBINE
 
 from wtftc.config import load_controller
 from wtftc.control.factory import build_controller
-from wtftc.control.torque import TQ_TRATED, TQ_W2, TQ_W3, optimal_gain, steady_state, torque_law, torque_params
+from wtftc.control.torque import (
+    TQ_TRATED,
+    TQ_W2,
+    TQ_W3,
+    optimal_gain,
+    steady_state,
+    torque_law,
+    torque_params,
+)
 from wtftc.params import AirContent, MeanWind, Scenario, TorqueControl, Wind
 from wtftc.sim.kernel import simulate
 from wtftc.turbine.aero import cp_ct_grad

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from wtftc.config import ReferenceControllerConfig, load_controller, load_scenario
+from wtftc.config import load_controller, load_scenario
 from wtftc.errors import WtftcError
 from wtftc.params import Turbine
 from wtftc.sim.executors import SerialExecutor
@@ -55,10 +55,8 @@ def _scenarios():
 def _controllers():
     from wtftc.control.factory import build_controller
 
-    ctrl = {
-        "reference": ReferenceControllerConfig(),
-        "reference_scheduled": ReferenceControllerConfig(name="reference_scheduled", scheduled=True),
-    }
+    # the shipped PIs (issue 14): the rule-tuned reference, its scheduled variant, the benchmark gains
+    ctrl = {name: load_controller(name) for name in ("reference", "reference_scheduled", "benchmark_pi")}
     missing = []
     for name in ("aftc", "pftc"):
         cfg = load_controller(name)

@@ -8,6 +8,9 @@ From the stored series of each case (10 Hz at the default decimation):
   wind v_rated (the lowest steady wind whose full-load pitch is at or above
   beta_min, :func:`rated_wind`). The wind is the plant's, so the same samples
   count for every controller of a seed;
+- at the lower pitch limit: samples whose mean pitch is within 0.05 deg of
+  beta_min (the controller's own partial-load time: what no pitch action can
+  improve; it depends on the controller);
 - int e^2 ~ sum of (omega_g - omega_g,nom)^2*dt, and int beta_dot^2 ~ sum of
   ((beta_mean[k+1] - beta_mean[k])/dt)^2*dt [deg^2/s], over all samples and over
   the below-rated ones; the share is their ratio. The totals are also given
@@ -68,10 +71,13 @@ class CaseShare:
     bd2_full_load: float  # [deg^2/s]
     e2_series_vs_kernel: float  # series total / kernel ise_omega_g [-]
     bd2_series_vs_kernel: float
+    pmin_time_share: float  # samples at the lower pitch limit
+    pmin_e2_share: float
+    pmin_bd2_share: float
 
 
-def case_share(path: Path, v_rated: float, rated_speed: float) -> CaseShare:
-    """:class:`CaseShare` of one case file ``cases/<id>.h5``."""
+def case_share(path: Path, v_rated: float, rated_speed: float, min_angle: float) -> CaseShare:
+    """:class:`CaseShare` of one case file ``cases/<id>.h5`` (``min_angle`` = beta_min [rad])."""
     import h5py
 
     with h5py.File(path, "r") as f:
@@ -85,6 +91,7 @@ def case_share(path: Path, v_rated: float, rated_speed: float) -> CaseShare:
     bd = np.degrees(np.diff(beta)) / dt
     bd2 = np.concatenate([bd**2 * dt, [0.0]])
     below = v < v_rated
+    at_min = beta <= min_angle + np.radians(0.05)
     E, B = float(e2.sum()), float(bd2.sum())
     return CaseShare(
         case_id=str(a["case_id"]), scenario=str(a["scenario"]), controller=str(a["controller"]),
@@ -93,13 +100,17 @@ def case_share(path: Path, v_rated: float, rated_speed: float) -> CaseShare:
         bd2_share=float(bd2[below].sum() / B) if B > 0 else math.nan,
         e2_full_load=float(e2[~below].sum()), bd2_full_load=float(bd2[~below].sum()),
         e2_series_vs_kernel=E / float(a["ise_omega_g"]), bd2_series_vs_kernel=B / float(a["ise_beta_dot"]),
+        pmin_time_share=float(at_min.mean()),
+        pmin_e2_share=float(e2[at_min].sum() / E) if E > 0 else math.nan,
+        pmin_bd2_share=float(bd2[at_min].sum() / B) if B > 0 else math.nan,
     )
 
 
 def share_table(results: Path, turbine: Turbine, surface, normalize: tuple[str, str]) -> list[dict]:
     """One row per (scenario, controller): shares averaged over seeds and full-load-only Table I ratios."""
     v_rated = rated_wind(turbine, surface)
-    shares = [case_share(p, v_rated, turbine.generator.rated_speed) for p in sorted((results / "cases").glob("*.h5"))]
+    shares = [case_share(p, v_rated, turbine.generator.rated_speed, turbine.pitch.min_angle)
+              for p in sorted((results / "cases").glob("*.h5"))]
     if not shares:
         return []
     ref = [s for s in shares if (s.controller, s.scenario) == normalize]
@@ -120,6 +131,10 @@ def share_table(results: Path, turbine: Turbine, surface, normalize: tuple[str, 
             "e2_full_load_ratio": float(np.mean(ratio_e)) if ratio_e else math.nan,
             "bd2_full_load_ratio": float(np.mean(ratio_b)) if ratio_b else math.nan,
             "e2_series_vs_kernel": float(np.mean([s.e2_series_vs_kernel for s in g])),
+            "pmin_time_pct": 100 * float(np.mean([s.pmin_time_share for s in g])),
+            "pmin_e2_pct": 100 * float(np.mean([s.pmin_e2_share for s in g])),
+            "pmin_e2_pct_max": 100 * float(np.max([s.pmin_e2_share for s in g])),
+            "pmin_bd2_pct": 100 * float(np.mean([s.pmin_bd2_share for s in g])),
             "bd2_series_vs_kernel": float(np.mean([s.bd2_series_vs_kernel for s in g])),
         })
     return rows
@@ -135,14 +150,18 @@ def shares_markdown(rows: list[dict], normalize: tuple[str, str]) -> str:
         f"(max over seeds for int e^2). Full-load-only ratios: the below-rated samples removed, normalised to "
         f"{normalize[0]} at {normalize[1]}.",
         "",
+        "Pitch at beta_min: samples with the mean pitch within 0.05 deg of its lower limit (controller-dependent).",
+        "",
         "| scenario | controller | time below | share of int e^2 (max) | share of int beta_dot^2 | "
+        "time at beta_min | its share of int e^2 (max) | of int beta_dot^2 | "
         "full-load int e^2 | full-load int beta_dot^2 | seeds |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
-            f"| {r['scenario']} | {r['controller']} | {r['time_below_pct']:.2f} % | {r['e2_below_pct']:.1f} % "
-            f"({r['e2_below_pct_max']:.1f} %) | {r['bd2_below_pct']:.2f} % | {r['e2_full_load_ratio']:.2f} | "
-            f"{r['bd2_full_load_ratio']:.2f} | {r['seeds']} |"
+            f"| {r['scenario']} | {r['controller']} | {r['time_below_pct']:.3f} % | {r['e2_below_pct']:.2f} % "
+            f"({r['e2_below_pct_max']:.2f} %) | {r['bd2_below_pct']:.3f} % | {r['pmin_time_pct']:.3f} % | "
+            f"{r['pmin_e2_pct']:.2f} % ({r['pmin_e2_pct_max']:.2f} %) | {r['pmin_bd2_pct']:.3f} % | "
+            f"{r['e2_full_load_ratio']:.2f} | {r['bd2_full_load_ratio']:.2f} | {r['seeds']} |"
         )
     return "\n".join(out) + "\n"
