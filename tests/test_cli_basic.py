@@ -13,7 +13,7 @@ from wtftc import cli
 from wtftc.errors import ConfigError, NotYetImplemented
 
 runner = CliRunner()
-COMMANDS = ["validate", "config", "synthesize", "simulate", "verify", "table", "plot"]
+COMMANDS = ["validate", "config", "synthesize", "simulate", "verify", "tune", "table", "plot"]
 
 
 def test_help_lists_every_command():

@@ -62,6 +62,21 @@ def test_kernel_matches_solve_ivp_reference_in_turbulent_wind(duration):
     assert max(rel.values()) < 1e-3, rel
 
 
+def test_kernel_matches_solve_ivp_reference_across_rated_with_the_torque_law():
+    # issue 14: mean wind near rated with turbulence, the rule-tuned PI and the partial-load torque
+    # law (regions 2.5 and 3), so the torque reference varies and the pitch leaves its lower limit
+    from wtftc.config import load_controller
+    from wtftc.control.factory import build_controller
+
+    sc = Scenario(duration=10.0, seed=5, wind=Wind(mean={"kind": "constant", "speed": 12.6}))
+    ctrl = build_controller(load_controller("reference"), TURBINE, sc)
+    assert ctrl.torque_params.size
+    r = simulate(TURBINE, sc, ctrl, decimation=1)
+    assert np.ptp(r.T_g) > 1000.0 and np.ptp(r.beta) > 0.01  # both the torque law and the pitch act
+    rel = _compare(TURBINE, sc, ctrl, 10.0)
+    assert max(rel.values()) < 1e-3, rel
+
+
 @pytest.mark.parametrize(
     ("pct", "duration"),
     [pytest.param(7.0, 300.0, id="7pct-300s"), pytest.param(15.0, 300.0, id="15pct-300s"),
