@@ -2,8 +2,9 @@
 
 The study: both air contents (scenarios ``nominal7`` and ``fault15`` with their
 18 -> 25 -> 18 m/s mean-wind triangle compressed into the run), 300 s, 2 seeds,
-every controller that can be built (the reference PI, its gain-scheduled
-variant, and the AFTC / PFTC once they exist). It runs through the same sweep
+every controller that can be built (the rule-tuned reference PI, its
+gain-scheduled variant, the benchmark-gain PI ``benchmark_pi``, and the AFTC /
+PFTC once they exist). It runs through the same sweep
 code as ``make table1``.
 
 Its metrics are compared with ``tests/baselines/ci_metrics.csv``. Tolerance:
@@ -127,10 +128,15 @@ def test_paper_claim3_pi_degrades_at_high_air_content(ci_metrics):
 
 
 @pytest.mark.paper
-def test_gain_scheduling_removes_the_pi_instability(ci_metrics):
-    """Not in the paper: the scheduled PI keeps its crossover fixed, so it stays stable at 15 %."""
+def test_rule_tuned_scheduled_pi_is_worse_than_the_unscheduled_one_at_15_percent(ci_metrics):
+    """Not in the paper (issue 14). Both PIs follow the same margins rule at 7 %. Scheduling puts the
+    crossover at 5.2 rad/s at every wind, next to the 15 % actuator mode (5.73 rad/s), so at 15 % its
+    linearised loop is unstable at every wind (GM -0.5 to -0.6 dB, `wtftc tune`); the unscheduled PI
+    reaches that crossover only at 25 m/s. The measured metrics follow the linear prediction.
+    (With the benchmark gains the scheduled PI kept 4 rad/s and was the better one at 15 %.)"""
     df = ci_metrics
-    assert _mean(df, "reference_scheduled", "fault15", "ise_omega_g") < _mean(df, "reference", "fault15", "ise_omega_g")
+    assert _mean(df, "reference_scheduled", "fault15", "ise_omega_g") > _mean(df, "reference", "fault15", "ise_omega_g")
+    assert _mean(df, "reference_scheduled", "nominal7", "ise_omega_g") < _mean(df, "reference", "nominal7", "ise_omega_g")
 
 
 def _lpv(df):
