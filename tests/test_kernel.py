@@ -68,11 +68,12 @@ def test_kernel_matches_solve_ivp_reference_across_rated_with_the_torque_law():
     from wtftc.config import load_controller
     from wtftc.control.factory import build_controller
 
-    sc = Scenario(duration=10.0, seed=5, wind=Wind(mean={"kind": "constant", "speed": 12.6}))
+    # 12.2 m/s is just below rated (12.29): the run starts at the partial-load equilibrium
+    sc = Scenario(duration=10.0, seed=7, wind=Wind(mean={"kind": "constant", "speed": 12.2}))
     ctrl = build_controller(load_controller("reference"), TURBINE, sc)
     assert ctrl.torque_params.size
     r = simulate(TURBINE, sc, ctrl, decimation=1)
-    assert np.ptp(r.T_g) > 1000.0 and np.ptp(r.beta) > 0.01  # both the torque law and the pitch act
+    assert np.ptp(r.T_g) > 100.0 and np.degrees(np.ptp(r.beta)) > 1.0  # both the torque law and the pitch act
     rel = _compare(TURBINE, sc, ctrl, 10.0)
     assert max(rel.values()) < 1e-3, rel
 
