@@ -42,8 +42,12 @@ synthesize: $(STAMP)
 
 table1: $(STAMP)
 	$(BIN)/wtftc synthesize --controller all
+	$(BIN)/wtftc tune
 	$(BIN)/wtftc simulate --study table1
 	$(BIN)/wtftc table --study table1
+	$(BIN)/wtftc simulate --study table1_seeds
+	$(BIN)/wtftc table --study table1_seeds
+	$(BIN)/wtftc simulate --study constant_winds
 	$(BIN)/wtftc plot fig5 --study table1
 	$(BIN)/wtftc simulate --study airsweep
 	$(BIN)/wtftc plot sweep --study airsweep --out results/table1/air_content_sweep.png
