@@ -17,8 +17,9 @@ From the stored series of each case (10 Hz at the default decimation):
   against the kernel's exact 100 Hz metrics (``series_vs_kernel``): the
   10 Hz pitch-rate estimate misses the fast part, so only the shares are used.
 
-The report also gives Table I's ratios over full-load time only (the
-below-rated samples removed), normalised like Table I.
+The report also gives Table I's ratios over full-load time only: the
+kernel's exact integral times the series' full-load fraction, normalised
+like Table I.
 """
 
 from __future__ import annotations
@@ -67,8 +68,8 @@ class CaseShare:
     time_share: float
     e2_share: float
     bd2_share: float
-    e2_full_load: float  # [rad^2/s] series int e^2 over full-load samples only
-    bd2_full_load: float  # [deg^2/s]
+    e2_full_load: float  # [rad^2/s] kernel int e^2 times the series' full-load fraction
+    bd2_full_load: float  # [deg^2/s] likewise for int beta_dot^2
     e2_series_vs_kernel: float  # series total / kernel ise_omega_g [-]
     bd2_series_vs_kernel: float
     pmin_time_share: float  # samples at the lower pitch limit
@@ -98,7 +99,9 @@ def case_share(path: Path, v_rated: float, rated_speed: float, min_angle: float)
         seed_index=int(a["seed_index"]), time_share=float(below.mean()),
         e2_share=float(e2[below].sum() / E) if E > 0 else math.nan,
         bd2_share=float(bd2[below].sum() / B) if B > 0 else math.nan,
-        e2_full_load=float(e2[~below].sum()), bd2_full_load=float(bd2[~below].sum()),
+        # the kernel's exact 100 Hz integral times the series' full-load fraction
+        e2_full_load=float(a["ise_omega_g"]) * float(e2[~below].sum() / E) if E > 0 else math.nan,
+        bd2_full_load=float(a["ise_beta_dot"]) * float(bd2[~below].sum() / B) if B > 0 else math.nan,
         e2_series_vs_kernel=E / float(a["ise_omega_g"]), bd2_series_vs_kernel=B / float(a["ise_beta_dot"]),
         pmin_time_share=float(at_min.mean()),
         pmin_e2_share=float(e2[at_min].sum() / E) if E > 0 else math.nan,
