@@ -140,3 +140,13 @@ def test_lpv_hands_over_at_rated_without_a_bump():
     full = (t > 200.0) & (t < 400.0)
     assert db[over].max() <= db[full].max()
     assert np.degrees(np.abs(np.diff(r.beta[:, 0]))).max() / 0.01 < 5.0  # [deg/s], rate limit 10
+
+
+def test_torque_law_settings_do_not_change_the_lpv_cache_key():
+    from wtftc.cache import cache_key
+
+    cfg = load_controller("aftc")
+    other = TURBINE.model_copy(update={"torque_control": TorqueControl(partial_load=False)})
+    assert cache_key(cfg, other) == cache_key(cfg, TURBINE)
+    stiffer = TURBINE.model_copy(update={"drive_train": TURBINE.drive_train.model_copy(update={"torsion_stiffness": 3e9})})
+    assert cache_key(cfg, stiffer) != cache_key(cfg, TURBINE)
