@@ -116,7 +116,9 @@ class PITuning(Frozen):
     ki_over_kp: float = Field(
         0.25, gt=0, le=10, description="fixed ratio Ki/Kp [1/s] (the PI zero); benchmark: 1/4 (K_p = 4, K_i = 1)"
     )
-    air_content_pct: float = Field(7.0, description="air content [%] the rule tunes for; 7 = the fault-free system")
+    air_content_pct: float = Field(
+        7.0, ge=7.0, le=15.0, description="air content [%] the rule tunes for, within model (6)'s 7..15 %; 7 = fault-free"
+    )
     wind_range_m_s: Pair = Field((18.0, 25.0), description="winds [m/s] the margins must hold at (full load, paper IV)")
     wind_step_m_s: float = Field(0.5, gt=0, le=10, description="step of the wind grid [m/s]")
     kp_search_deg_per_rad_s: Pair = Field(
@@ -125,8 +127,6 @@ class PITuning(Frozen):
 
     @model_validator(mode="after")
     def _check(self) -> PITuning:
-        if not 7.0 <= self.air_content_pct <= 15.0:
-            raise ValueError(f"air_content_pct must be within the fault model's 7..15 % (got {self.air_content_pct:g})")
         lo, hi = self.wind_range_m_s
         if not lo <= hi:
             raise ValueError("wind_range_m_s must be increasing")
@@ -154,8 +154,9 @@ class ReferenceControllerConfig(Frozen):
         given = sorted({"kp", "ki"} & self.model_fields_set)
         if self.tuning.rule == "margins" and given:
             raise ValueError(
-                f"{' and '.join(given)} given with tuning.rule 'margins', which computes the gains; "
-                "remove them or use tuning.rule 'fixed'"
+                f"{' and '.join(given)} given with tuning.rule 'margins', which computes the gains "
+                f"(got {', '.join(f'{k} = {getattr(self, k):g}' for k in given)}; expected no kp/ki with rule "
+                "'margins', or tuning.rule 'fixed')"
             )
         return self
 
