@@ -29,7 +29,7 @@ def _control_margins(loop, kp: float, ki: float):
     num, den = control.pade(loop.delay, 6)
     D = control.tf(num, den)
     C = control.tf([math.radians(kp), math.radians(ki)], [1.0, 0.0])
-    L = -C * control.ss2tf(P) * D
+    L = -(control.tf2ss(C) * P * control.tf2ss(D))  # state space throughout (ss2tf is ill-conditioned here)
     gm, pm, _, _, _, _ = control.stability_margins(L)
     cl = control.feedback(L, 1)
     stable = bool(np.all(np.real(control.poles(cl)) < 0))
