@@ -263,6 +263,35 @@ class Discretization(enum.StrEnum):
 
 @app.command()
 @_handled
+def tune(
+    controller: Annotated[
+        list[str] | None,
+        typer.Option(help="PI controller name(s) (type reference), comma separated; default: all of them."),
+    ] = None,
+    turbine: Annotated[str, typer.Option(help="Turbine name or YAML path.")] = "sloth2010",
+) -> None:
+    """Compute the PI gains by their tuning rule; print them and the loop margins at 7 % and 15 % (issue 14)."""
+    from tabulate import tabulate
+
+    from wtftc.control.pi_tuning import tuning_report
+
+    _err("wtftc: linearising the loop at each wind and searching the gains (a few seconds)")
+    for name, res in tuning_report(_split(controller), turbine):
+        w = res.worst
+        typer.echo(f"{name}: Kp = {res.kp:.4f} deg/(rad/s), Ki = {res.ki:.4f} deg/(rad/s)/s")
+        typer.echo(f"  rule: {res.rule}")
+        typer.echo(f"  worst at {w.air_content_pct:g} % over the rule's winds: GM {w.gain_margin_db:.2f} dB, "
+                   f"PM {w.phase_margin_deg:.1f} deg ({res.binding} binds)")
+        rows = [[f"{m.air_content_pct:g}", f"{m.v:g}", f"{m.kp:.3f}", f"{m.ki:.3f}", f"{m.gain_margin_db:.2f}",
+                 f"{m.phase_margin_deg:.1f}", f"{m.crossover_rad_s:.2f}", "yes" if m.stable else "NO"]
+                for m in res.table]
+        typer.echo(tabulate(rows, headers=["air [%]", "v [m/s]", "Kp(v)", "Ki(v)", "GM [dB]", "PM [deg]",
+                                           "w_c [rad/s]", "stable"], tablefmt="simple"))
+        typer.echo("")
+
+
+@app.command()
+@_handled
 def verify(
     file: Annotated[Path, typer.Argument(help="A synthesised controller, results/controllers/NAME.h5.")],
     grid: Annotated[int, typer.Option(help="Grid points per parameter, vertices included.", min=2, max=200)] = 15,
@@ -507,9 +536,44 @@ def table(
         _err(f"wtftc: wrote {md} and {csv}")
         return
     tab = build_table1(load_metrics(loc.path), normalize=loc.normalize, secondary=loc.secondary)
+    from wtftc.report import pi_notes
+
+    tab.notes.extend(pi_notes(loc.path, tab))  # issue 14: the PIs' gains, margins and claim 3
     md, csv = write_table1(tab, loc.path)
     typer.echo(tab.markdown(), nl=False)
     _err(f"wtftc: wrote {md} and {csv}")
+    _below_rated_table(study, loc)
+
+
+def _below_rated_table(study: str, loc) -> None:
+    """Issue 14: the share of each metric from below-rated time; prints it, writes below_rated.md."""
+    from wtftc.below_rated import share_table, shares_markdown
+    from wtftc.config import load_study
+    from wtftc.report import study_location  # noqa: F401 - same location as the table
+    from wtftc.sim.runner import _atomic_write
+    from wtftc.turbine.aero import load_surface
+
+    try:
+        turbine = load_study(study).turbine
+    except (ConfigError, FileNotFoundError):  # a bare results folder: its recorded turbine
+        import h5py
+
+        from wtftc.params import Turbine
+
+        files = sorted((loc.path / "cases").glob("*.h5"))
+        if not files:
+            return
+        with h5py.File(files[0], "r") as f:
+            turbine = Turbine.model_validate_json(f.attrs["turbine_json"])
+    rows = share_table(loc.path, turbine, load_surface(turbine.aerodynamics), loc.normalize)
+    if not rows:
+        return
+    md = shares_markdown(rows, loc.normalize)
+    typer.echo("")
+    typer.echo(md, nl=False)
+    out = loc.path / "below_rated.md"
+    _atomic_write(out, md.encode())
+    _err(f"wtftc: wrote {out}")
 
 
 PLOT_KINDS = ("cp", "fig5", "sweep", "timeseries")

@@ -49,8 +49,9 @@ from wtftc.lpv.settings import (
     LPVScheduling,
     LPVSolver,
     LPVWeights,
+    Pair,
 )
-from wtftc.params import Frozen, Scenario, Turbine
+from wtftc.params import Frozen, PitchSystem, Scenario, Turbine
 from wtftc.yamlio import LineDict, load_yaml, origin_of
 
 __all__ = [
@@ -103,17 +104,65 @@ _REPO_CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 # --------------------------------------------------------------------------- controllers
 
 
+class PITuning(Frozen):
+    """How the reference PI's gains are chosen (issue 14; :mod:`wtftc.control.pi_tuning`).
+
+    ``rule: fixed``: ``kp`` and ``ki`` as given. ``rule: margins``: the tool
+    computes them: Ki = ``ki_over_kp``*Kp and Kp the largest value for which
+    the linearised loop at ``air_content_pct`` keeps GM >= ``gain_margin_db``
+    and PM >= ``phase_margin_deg`` at every wind of ``wind_range_m_s`` (step
+    ``wind_step_m_s``).
+    """
+
+    rule: Literal["fixed", "margins"] = Field("fixed", description="'fixed': kp, ki as given; 'margins': computed by the rule")
+    gain_margin_db: float = Field(6.0, gt=0, le=40, description="minimum gain margin [dB] (margins rule)")
+    phase_margin_deg: float = Field(45.0, gt=0, lt=90, description="minimum phase margin [deg] (margins rule)")
+    ki_over_kp: float = Field(
+        0.25, gt=0, le=10, description="fixed ratio Ki/Kp [1/s] (the PI zero); benchmark: 1/4 (K_p = 4, K_i = 1)"
+    )
+    air_content_pct: float = Field(
+        7.0, ge=7.0, le=15.0, description="air content [%] the rule tunes for, within model (6)'s 7..15 %; 7 = fault-free"
+    )
+    wind_range_m_s: Pair = Field((18.0, 25.0), description="winds [m/s] the margins must hold at (full load, paper IV)")
+    wind_step_m_s: float = Field(0.5, gt=0, le=10, description="step of the wind grid [m/s]")
+    kp_search_deg_per_rad_s: Pair = Field(
+        (0.05, 50.0), description="Kp search range [deg/(rad/s)]: log scan (61 points), then bisection"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> PITuning:
+        lo, hi = self.wind_range_m_s
+        if not lo <= hi:
+            raise ValueError("wind_range_m_s must be increasing")
+        klo, khi = self.kp_search_deg_per_rad_s
+        if not 0 < klo < khi:
+            raise ValueError("kp_search_deg_per_rad_s must be positive and increasing")
+        return self
+
+
 class ReferenceControllerConfig(Frozen):
     """The reference gain-scheduled PI pitch controller (paper Sec. IV)."""
 
     name: str = Field("reference", description="label in results")
     type: Literal["reference"] = "reference"
-    kp: float = Field(4.0, gt=0, le=1000, description="proportional gain [deg/(rad/s)] on omega_g error; our tuning")
-    ki: float = Field(1.0, ge=0, le=1000, description="integral gain [deg/(rad/s)/s]; our tuning")
+    kp: float = Field(4.0, gt=0, le=1000, description="proportional gain [deg/(rad/s)] on omega_g error (tuning.rule fixed)")
+    ki: float = Field(1.0, ge=0, le=1000, description="integral gain [deg/(rad/s)/s] (tuning.rule fixed)")
     scheduled: bool = Field(False, description="scale the gains with the aerodynamic sensitivity dT_a/dbeta")
     schedule_reference_wind_m_s: float = Field(
         18.0, gt=0, lt=60, description="wind [m/s] at which the scheduled gains equal kp, ki; our choice (low end of full load)"
     )
+    tuning: PITuning = Field(PITuning(), description="gain rule: fixed kp/ki, or computed from margins (issue 14)")
+
+    @model_validator(mode="after")
+    def _check_tuning(self) -> ReferenceControllerConfig:
+        given = sorted({"kp", "ki"} & self.model_fields_set)
+        if self.tuning.rule == "margins" and given:
+            raise ValueError(
+                f"{' and '.join(given)} given with tuning.rule 'margins', which computes the gains "
+                f"(got {', '.join(f'{k} = {getattr(self, k):g}' for k in given)}; expected no kp/ki with rule "
+                "'margins', or tuning.rule 'fixed')"
+            )
+        return self
 
 
 class LPVRuntime(Frozen):
@@ -595,8 +644,12 @@ def _turbine_checks(t: Turbine, data: Any, prefix: tuple[Any, ...], fb: str) -> 
     return out
 
 
-def _scenario_checks(s: Scenario, data: Any, prefix: tuple[Any, ...], fb: str) -> list[str]:
+def _scenario_checks(
+    s: Scenario, data: Any, prefix: tuple[Any, ...], fb: str, pitch: PitchSystem | None = None
+) -> list[str]:
+    """Semantic checks of a scenario; ``pitch`` sets the air-content range (default: the paper's 7..15 %)."""
     out: list[str] = []
+    pitch = pitch if pitch is not None else PitchSystem()
 
     def at(*loc: Any) -> tuple[str, str]:
         return _where(data, loc, fb), _dotted(prefix + loc)
@@ -617,6 +670,7 @@ def _scenario_checks(s: Scenario, data: Any, prefix: tuple[Any, ...], fb: str) -
     timelines = [(("air_content",), s.air_content)]
     if s.air_content_per_blade is not None:
         timelines = [(("air_content_per_blade", i), a) for i, a in enumerate(s.air_content_per_blade)]
+    lo, hi = pitch.air_content_fault_free_pct, pitch.air_content_high_air_pct
     for loc, a in timelines:
         for key in ("value_pct", "before_pct"):
             v = getattr(a, key)
@@ -626,11 +680,26 @@ def _scenario_checks(s: Scenario, data: Any, prefix: tuple[Any, ...], fb: str) -
                     f"{w}: {k}: likely unit slip: this key is in percent; {v:g} looks like a fraction "
                     f"({v * 100:g} %) (got {v:g}; expected e.g. 7 or 15; use value_alpha for alpha in [0, 1])"
                 )
+            elif v is not None and not lo <= v <= hi:
+                # (6) is defined between the fault-free and high-air points only; the kernel
+                # used to clamp silently, so 40 % ran as 15 % while the row said 40 (issue 14)
+                w, k = at(*loc, key)
+                out.append(
+                    f"{w}: {k}: outside the air-content model (6), defined for {lo:g}..{hi:g} % "
+                    f"(alpha in [0, 1]) (got {v:g}; expected {lo:g}..{hi:g} %)"
+                )
         for key in ("t_s", "t1_s", "t2_s"):
             v = getattr(a, key)
             if v is not None and v > s.duration:
                 w, k = at(*loc, key)
                 out.append(f"{w}: {k}: after the end of the run (got {v:g} s; expected <= duration = {s.duration:g} s)")
+    de = s.diagnosis_error
+    if de is not None and de.kind == "false_alarm" and not lo <= de.reported_air_content_pct <= hi:
+        w, k = at("diagnosis_error", "reported_air_content_pct")
+        out.append(
+            f"{w}: {k}: outside the air-content model (6), defined for {lo:g}..{hi:g} % "
+            f"(got {de.reported_air_content_pct:g}; expected {lo:g}..{hi:g} %)"
+        )
     return out
 
 
@@ -792,6 +861,17 @@ def _build_study(data: LineDict) -> tuple[Study | None, list[str]]:
                 f"{_where(data, (key, 'scenario'), src)}: {key}.scenario: not in this study's scenarios "
                 f"(got '{ref.scenario}'; expected one of: {', '.join(spec.scenarios)})"
             )
+    if turbine is not None:  # the air-content range of the study's own turbine (scenarios alone: 7..15 %)
+        lo, hi = turbine.pitch.air_content_fault_free_pct, turbine.pitch.air_content_high_air_pct
+        for name, s in scenarios.items():
+            vals = [v for a in s.blade_air_content() for v in (a.value_pct, a.before_pct) if v is not None]
+            bad = [v for v in vals if not lo <= v <= hi]
+            if bad:
+                i = spec.scenarios.index(name)
+                problems.append(
+                    f"{_where(data, ('scenarios', i), src)}: scenarios[{i}]: air content outside the turbine's "
+                    f"model (6) range (got {bad[0]:g} %; expected {lo:g}..{hi:g} %)"
+                )
     for i, v in enumerate(spec.mean_wind_levels_m_s or []):
         if (msg := _check_wind(v, _where(data, ("mean_wind_levels_m_s", i), src), f"mean_wind_levels_m_s[{i}]")) is not None:
             problems.append(msg)
