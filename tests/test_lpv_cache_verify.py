@@ -196,7 +196,7 @@ def test_implementability_checks_on_both_sides_of_their_limits(synthesized):
     assert _check(rep, "cond_IXY")["value"] == pytest.approx(ref_cond, rel=1e-4)
     assert _check(rep, "cond_IXY")["passed"] == (ref_cond <= COND_LIMIT)
     assert sum(r["z_negative_real"] > 0 for r in rep["points"]) == ref_neg
-    assert _check(rep, "discrete_poles")["passed"] == (ref_neg == 0 and _check(rep, "discrete_poles")["value"] < 1)
+    assert _check(rep, "discrete_poles")["passed"] == (ref_neg == 0)
     # the pole limit pi/(2h) follows h: just below and just above the fastest pole
     for factor, expect in ((0.9, False), (1.1, True)):
         h = np.pi / (2 * factor * fast)

@@ -156,14 +156,15 @@ def _m_dict(m: LoopMargins) -> dict:
 
 def plant_loop(turbine: Turbine, surface, v: float, air_content_pct: float) -> PlantLoop:
     """The frozen plant at wind v [m/s] and air content [%] (module docstring)."""
-    from wtftc.lpv.model import Weights, physical_matrices
+    from wtftc.lpv.model import physical_matrices
+    from wtftc.lpv.settings import LPVWeights
     from wtftc.turbine.operating_point import operating_point
 
     op = operating_point(float(v), turbine, surface)
     p = turbine.pitch
     al = p.alpha_from_air_content(air_content_pct)
     wn, ze = p.omega_n(al), p.zeta(al)  # (6b), (6a)
-    A9 = physical_matrices(turbine, Weights(), op.dTa_domega_r, op.dTa_dbeta, op.dTa_dv, wn * wn, 2.0 * ze * wn)[0]
+    A9 = physical_matrices(turbine, LPVWeights(), op.dTa_domega_r, op.dTa_dbeta, op.dTa_dv, wn * wn, 2.0 * ze * wn)[0]
     A = A9[:5, :5].copy()
     b = A9[:5, 5].copy()  # the pitch reference enters (5) through omega_n^2 (the lag state is replaced by the delay)
     c = np.zeros(5)

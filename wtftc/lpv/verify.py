@@ -797,9 +797,11 @@ def verify_file(
          "value": worst["fast"], "limit": f"<= pi/(2h) = {pole_limit:.4g} rad/s",
          "detail": f"fastest pole max|eig(A_c)| [rad/s] of the controller (24){where('fast')}; h = {h:g} s"},
         {"check": "discrete_poles", "kind": "implementability",
-         "passed": bool(worst["zmax"] < 1.0 and worst["zneg"] == 0), "value": worst["zmax"],
-         "limit": "max|z| < 1, none on the negative real axis",
-         "detail": f"{method} at h = {h:g} s: largest |z|{where('zmax')}; {zneg_txt}"},
+         "passed": bool(worst["zneg"] == 0), "value": worst["zmax"],
+         "limit": "none on the negative real axis (largest |z| shown)",
+         "detail": f"{method} at h = {h:g} s: largest |z|{where('zmax')}"
+         f"{' (> 1: the controller alone has a slow unstable mode; the closed loop is what is certified)' if worst['zmax'] > 1 else ''}"
+         f"; {zneg_txt}"},
     ]
     certified = all(c["passed"] for c in checks if c["kind"] == "certificate")
     implementable = all(c["passed"] for c in checks if c["kind"] == "implementability")
