@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: help install test test-fast check lint bench table1 synthesize clean
+.PHONY: help install test test-fast check lint bench table1 synthesize wheel-smoke clean
 
 help:
 	@echo "make table1   install (if needed) and reproduce Table I end to end"
@@ -12,6 +12,7 @@ help:
 	@echo "make test-fast  the same without the tests marked slow (~3 min)"
 	@echo "make check    ruff + tests"
 	@echo "make bench    benchmarks: kernel speed, synthesis time, sweep throughput"
+	@echo "make wheel-smoke  build the wheel, install it without extras in a fresh venv, run it outside the checkout"
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -36,6 +37,9 @@ check: test
 
 bench: $(STAMP)
 	$(BIN)/python -m bench.run
+
+wheel-smoke:
+	PYTHON=$(PYTHON) tools/wheel_smoke.sh
 
 synthesize: $(STAMP)
 	$(BIN)/wtftc synthesize --controller all

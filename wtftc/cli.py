@@ -190,7 +190,7 @@ class ConfigKind(enum.StrEnum):
 @_handled
 def validate(
     configs: Annotated[
-        list[Path], typer.Argument(help="YAML files to check (turbine, scenario, controller or study).")
+        list[Path], typer.Argument(help="YAML files or config names to check (turbine, scenario, controller or study).")
     ],
     kind: Annotated[
         ConfigKind | None,

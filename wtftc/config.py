@@ -7,7 +7,8 @@ than one field (unit slips, wind ranges, cross references).
 
 Names resolve against ``configs/{turbine,scenarios,controllers,studies}/NAME.yaml``
 on the search path: every folder in ``$WTFTC_CONFIG_DIR`` (``os.pathsep``
-separated), then ``./configs``, then the repository's ``configs``. A turbine
+separated), then ``./configs``, then the shipped ones (package ``wtftc.configs``,
+the repository's top-level ``configs/`` in a checkout). A turbine
 or scenario file may start from a named preset (``preset: sloth2010``) and
 override only some fields; a study may give its turbine as a name or as
 such a mapping.
@@ -61,6 +62,7 @@ __all__ = [
     "Study",
     "ValidationResult",
     "search_path",
+    "shipped_configs",
     "available",
     "resolve",
     "load_turbine",
@@ -86,7 +88,21 @@ KINDS: dict[str, str] = {
     "controller": "controllers",
     "study": "studies",
 }
-_REPO_CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+_REPO_CONFIGS = Path(__file__).resolve().parents[1] / "configs"  # a source checkout
+_PKG_CONFIGS = Path(__file__).resolve().parent / "configs"  # an installed wheel
+
+
+def shipped_configs() -> Path:
+    """Folder of the configs shipped with the package.
+
+    An installed wheel holds them inside the package as ``wtftc/configs``
+    (``pyproject.toml`` maps the package ``wtftc.configs`` to the repository's
+    top-level ``configs/``); a source checkout (or an editable install) uses
+    that top-level ``configs/`` folder directly.
+    """
+    if _PKG_CONFIGS.is_dir():
+        return _PKG_CONFIGS
+    return _REPO_CONFIGS
 
 
 def _pair(v: Any) -> Any:
@@ -313,13 +329,13 @@ class Study(Frozen):
 
 
 def search_path() -> list[Path]:
-    """Config folders, first match wins: $WTFTC_CONFIG_DIR, ./configs, the repo's configs."""
+    """Config folders, first match wins: $WTFTC_CONFIG_DIR, ./configs, the shipped configs."""
     dirs: list[Path] = []
     env = os.environ.get("WTFTC_CONFIG_DIR")
     if env:
         dirs += [Path(p) for p in env.split(os.pathsep) if p]
     dirs.append(Path.cwd() / "configs")
-    dirs.append(_REPO_CONFIGS)
+    dirs.append(shipped_configs())
     out: list[Path] = []
     for d in dirs:
         r = d.resolve()
@@ -1015,10 +1031,30 @@ def load_any(name_or_path: str | Path, kind: str | None = None) -> tuple[str, An
 
 
 def validate_files(paths: list[str | Path], kind: str | None = None) -> list[ValidationResult]:
-    """Validate files; never raises for a bad file, collects its problems instead."""
+    """Validate files; never raises for a bad file, collects its problems instead.
+
+    An entry that is not an existing file and does not look like a path
+    (``fault15``) is a config name, resolved on the search path (in ``kind``'s
+    folder, or in every kind's: an ambiguous or unknown name is a problem).
+    """
     results = []
     for path in paths:
         src = str(path)
+        if not Path(src).exists() and not _looks_like_path(src):
+            kinds = [kind] if kind else [k for k in KINDS if src in available(k)]
+            if len(kinds) == 1:
+                try:
+                    path = resolve(kinds[0], src)
+                    src = str(path)
+                except ConfigError as exc:
+                    results.append(ValidationResult(src, None, None, exc.problems))
+                    continue
+            else:
+                every = sorted({n for k in KINDS for n in available(k)})
+                why = (f"ambiguous name, found as {' and '.join(kinds)} (use --kind)" if kinds else
+                       f"no such file, and not a config name (expected a YAML path or one of: {', '.join(every)})")
+                results.append(ValidationResult(src, None, None, [f"{src}: {why}"]))
+                continue
         try:
             data = load_yaml(path)
         except ConfigError as exc:
