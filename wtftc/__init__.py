@@ -2,6 +2,18 @@
 
 Reproduces and extends C. Sloth, T. Esbensen and J. Stoustrup, "Active and
 passive fault-tolerant LPV control of wind turbines", ACC 2010.
+
+The Python API (imported lazily, so ``import wtftc`` stays fast; details and
+doctested examples in :mod:`wtftc.api`)::
+
+    import wtftc
+    r = wtftc.simulate("fault15", "aftc", duration=600.0, seed=0)  # names or config objects
+    r.status, r.metrics                  # dict of every metric with units
+    r.to_pandas(); r.to_xarray(); r.plot()
+    s = wtftc.run_study("table1", jobs=2)  # same cases, seeds and files as the CLI
+    df = wtftc.load_results("table1")      # metrics DataFrame, units in df.attrs
+    c = wtftc.read_controller("results/controllers/aftc.h5")
+    G = c.to_statespace({"theta_op": 20.0, "theta_f": 100.0}, units="SI")  # python-control StateSpace
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -13,13 +25,41 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__", "load_controller"]
+#: Lazily exported names -> the module that defines them.
+_API = {
+    "simulate": "wtftc.api",
+    "run_study": "wtftc.api",
+    "load_results": "wtftc.api",
+    "read_controller": "wtftc.api",
+    "load_scenario": "wtftc.api",
+    "load_turbine": "wtftc.api",
+    "load_study": "wtftc.api",
+    "load_controller_config": "wtftc.api",
+    "read_case": "wtftc.sim.result",
+    "Run": "wtftc.api",
+    "StudyRun": "wtftc.api",
+    "Controller": "wtftc.api",
+    "Metric": "wtftc.api",
+    "SimResult": "wtftc.sim.result",
+    "ConfigError": "wtftc.errors",
+}
+
+__all__ = ["__version__", *_API]
 
 
 def __getattr__(name: str):
-    """Lazy exports: ``wtftc.load_controller`` (HDF5 controller API, :mod:`wtftc.cache`)."""
-    if name == "load_controller":
-        from wtftc.cache import load_controller
+    """Lazy exports (see :data:`_API`); ``load_controller`` is a deprecated alias of ``read_controller``."""
+    if name == "load_controller":  # deprecated in 0.2, removed in 0.3
+        from wtftc.api import deprecated_load_controller
 
-        return load_controller
-    raise AttributeError(f"module 'wtftc' has no attribute {name!r}")
+        return deprecated_load_controller
+    mod = _API.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'wtftc' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(mod), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_API))

@@ -39,7 +39,7 @@ app = typer.Typer(
         "(Sloth, Esbensen & Stoustrup, ACC 2010)."
     ),
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, PowerShell)
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
@@ -166,14 +166,92 @@ def _version_callback(value: bool) -> None:
         raise typer.Exit()
 
 
+#: -1 quiet (results and errors only), 0 normal, 1 verbose (set by the global -q / -v).
+_VERBOSITY = [0]
+
+
+def _status(line: str, *, level: int = 0) -> None:
+    """A progress/status line on stderr, unless -q (level 1 lines only with -v)."""
+    if _VERBOSITY[0] >= level:
+        _err(f"wtftc: {line}")
+
+
+class _Waiting:
+    """Progress for a wait of unknown length: a spinner with the elapsed time on a terminal,
+    otherwise a start line and a heartbeat line every ``every`` seconds. Silent with -q."""
+
+    def __init__(self, label: str, *, every: float = 10.0):
+        self.label = label
+        self.every = every
+        self._status = None
+        self._thread = None
+        self._stop = None
+        self._t0 = 0.0
+
+    def __enter__(self):
+        import threading
+        import time
+
+        self._t0 = time.perf_counter()
+        if _VERBOSITY[0] < 0:
+            return self
+        if sys.stderr.isatty():
+            from rich.console import Console
+
+            self._status = Console(stderr=True).status(f"wtftc: {self.label}")
+            self._status.start()
+            self._stop = threading.Event()
+
+            def tick():
+                while not self._stop.wait(0.5):
+                    self._status.update(f"wtftc: {self.label} ({time.perf_counter() - self._t0:.0f} s)")
+
+        else:
+            _err(f"wtftc: {self.label}")
+            self._stop = threading.Event()
+
+            def tick():
+                while not self._stop.wait(self.every):
+                    _err(f"wtftc: ... still {self.label} ({time.perf_counter() - self._t0:.0f} s)")
+
+        self._thread = threading.Thread(target=tick, daemon=True)
+        self._thread.start()
+        return self
+
+    def relabel(self, label: str) -> None:
+        """Change what is being waited for (the clock keeps running)."""
+        self.label = label
+        if self._status is None and _VERBOSITY[0] >= 0:
+            _err(f"wtftc: {label}")
+
+    def __exit__(self, *exc):
+        if self._stop is not None:
+            self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        if self._status is not None:
+            self._status.stop()
+        return False
+
+
 @app.callback()
 def main(
     version: Annotated[
         bool,
         typer.Option("--version", callback=_version_callback, is_eager=True, help="Print the version."),
     ] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Only results and errors: no progress or status lines.")
+    ] = False,
+    verbose: Annotated[
+        bool, typer.Option("--verbose", "-v", help="More detail: a line per case even on a terminal.")
+    ] = False,
 ) -> None:
     """Design, verify and compare fault-tolerant LPV controllers for wind turbines."""
+    if quiet and verbose:
+        _err("wtftc: -q/--quiet and -v/--verbose: give at most one")
+        raise typer.Exit(2)
+    _VERBOSITY[0] = -1 if quiet else (1 if verbose else 0)
 
 
 # --------------------------------------------------------------------------- config (issue 2)
@@ -251,8 +329,24 @@ def synthesize(
     """Synthesise the LPV controllers (LMIs) into results/controllers/."""
     from wtftc.lpv.cli_support import synthesis_names, synthesize_targets
 
-    for line in synthesize_targets(synthesis_names(controller), force=force):
+    names = synthesis_names(controller)
+    lines = synthesize_targets(names, force=force)
+    label = f"synthesize: loading the configs ({len(names)} controller(s))"
+    while True:
+        # the library yields a line per step and never prints; the wait for the next line
+        # (a synthesis: LMI solve(s) and the verification, tens of seconds) gets a spinner
+        with _Waiting(label, every=10.0):
+            line = next(lines, None)
+        if line is None:
+            break
         typer.echo(line)
+        name = line.split(":", 1)[0]
+        if ": checking the cache" in line:
+            i = names.index(name) + 1 if name in names else 0
+            label = (f"synthesize {name} ({i} of {len(names)}): cache check, then (if needed) the LMI "
+                     "solve(s) and the independent verification")
+        else:
+            label = "synthesize: next controller"
 
 
 @app.command()
@@ -291,7 +385,7 @@ def simulate(
         list[str] | None, typer.Option(help="Controller name(s), comma separated or repeated.")
     ] = None,
     duration: Annotated[
-        float | None, typer.Option(help="Simulated time [s]; overrides the scenario/study.", min=0.0)
+        float | None, typer.Option(help="Simulated time \\[s]; overrides the scenario/study.", min=0.0)
     ] = None,
     seeds: Annotated[int | None, typer.Option(help="Number of seeds per case.", min=1)] = None,
     out: Annotated[Path | None, typer.Option(help="Output folder (default results/<study>).")] = None,
@@ -312,16 +406,18 @@ def simulate(
     from wtftc.sim.executors import make_executor
     from wtftc.sim.sweep import plan_from_config, run_sweep
 
-    plan = plan_from_config(
-        study=study, scenarios=_split(scenario), controllers=_split(controller),
-        duration=duration, seeds=seeds, out=out,
-    )
     if executor == Executor.dask and not scheduler:
         raise ConfigError(["--scheduler: --executor dask needs a scheduler address (tcp://HOST:PORT)"])
+    with _Waiting("planning: loading the configs and building the controllers (an LPV controller "
+                  "missing from the cache is synthesised first, about half a minute each)"):
+        plan = plan_from_config(
+            study=study, scenarios=_split(scenario), controllers=_split(controller),
+            duration=duration, seeds=seeds, out=out,
+        )
     ex = make_executor(executor.value, jobs=jobs, scheduler=scheduler)
-    _err(f"wtftc: {len(plan.cases)} case(s) -> {plan.out_dir} ({ex.name}, {ex.jobs} worker(s))")
+    _status(f"{len(plan.cases)} case(s) -> {plan.out_dir} ({ex.name}, {ex.jobs} worker(s))")
     try:
-        with _SweepProgressView(len(plan.cases)) as view:
+        with _SweepProgressView(len(plan.cases), jobs=ex.jobs) as view:
             summary = run_sweep(plan, ex, progress=view.update)
     finally:
         ex.close()
@@ -337,13 +433,25 @@ def simulate(
 
 
 class _SweepProgressView:
-    """Renders sweep progress: a rich bar on a terminal, plain log lines otherwise."""
+    """Renders sweep progress: a rich bar on a terminal, plain log lines otherwise.
 
-    def __init__(self, total: int):
+    Until the first case arrives (the workers start and load, or compile, the
+    numba kernels: minutes on a loaded machine or in a fresh install) it says
+    so: in the bar's status field on a terminal, else a heartbeat line every 10 s.
+    With -q nothing is shown; with -v a line per case also on a terminal.
+    """
+
+    _FIRST = "starting the worker(s): loading the compiled kernels (compiling them on a first run)"
+
+    def __init__(self, total: int, *, jobs: int = 1):
         self.total = total
-        self.tty = sys.stderr.isatty()
+        self.jobs = jobs
+        self.quiet = _VERBOSITY[0] < 0
+        self.tty = sys.stderr.isatty() and not self.quiet
         self._bar = None
         self._task = None
+        self._first = None  # _Waiting until the first case (off a terminal)
+        self._seen_case = False
 
     def __enter__(self):
         if self.tty:
@@ -352,26 +460,43 @@ class _SweepProgressView:
                 BarColumn,
                 MofNCompleteColumn,
                 Progress,
+                SpinnerColumn,
                 TextColumn,
                 TimeElapsedColumn,
                 TimeRemainingColumn,
             )
 
             self._bar = Progress(
-                TextColumn("[bold]simulate"), BarColumn(), MofNCompleteColumn(),
+                SpinnerColumn(), TextColumn("[bold]simulate"), BarColumn(), MofNCompleteColumn(),
                 TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
                 TextColumn("{task.fields[extra]}"), console=Console(stderr=True), transient=False,
             )
             self._bar.start()
-            self._task = self._bar.add_task("cases", total=self.total, extra="")
+            self._task = self._bar.add_task("cases", total=self.total, extra=self._FIRST)
+        elif not self.quiet:
+            self._first = _Waiting(self._FIRST, every=10.0).__enter__()
         return self
 
+    def _first_case_done(self) -> None:
+        if not self._seen_case:
+            self._seen_case = True
+            if self._first is not None:
+                self._first.__exit__(None, None, None)
+                self._first = None
+
     def update(self, p) -> None:
+        if p.case_id is not None and p.status != "skipped":
+            self._first_case_done()
+        if self.quiet:
+            return
         extra = f"failed {p.failed}, diverged {p.diverged}"
         if self._bar is not None:
             if p.message:
                 self._bar.console.print(f"wtftc: {p.message}")
-            self._bar.update(self._task, completed=p.done, extra=extra)
+            if _VERBOSITY[0] > 0 and p.case_id is not None:
+                self._bar.console.print(f"[{p.done}/{p.total}] {p.case_id}: {p.status}", markup=False)
+            self._bar.update(self._task, completed=p.done,
+                             extra=extra if self._seen_case or p.done >= p.total else self._FIRST)
             return
         if p.message:
             _err(f"wtftc: {p.message}")
@@ -380,6 +505,7 @@ class _SweepProgressView:
             _err(f"[{p.done}/{p.total}] {p.case_id}: {p.status} ({extra}; {p.elapsed:.1f} s{eta})")
 
     def __exit__(self, *exc):
+        self._first_case_done()
         if self._bar is not None:
             self._bar.stop()
         return False
@@ -440,17 +566,33 @@ def table(
     _err(f"wtftc: wrote {md} and {csv}")
 
 
-PLOT_KINDS = ("cp", "fig5", "sweep", "timeseries")
+PLOT_KINDS = ("cp", "fig5", "sweep", "timeseries", "sigma", "margins", "bode")
+_LINEAR_KINDS = ("sigma", "margins", "bode")
 
 
 @app.command()
 @_handled
 def plot(
     what: Annotated[str, typer.Argument(help=f"What to plot: {', '.join(PLOT_KINDS)}.")],
-    study: Annotated[str, typer.Option(help="Study name or YAML path.")] = "table1",
+    study: Annotated[str, typer.Option(help="Study name or YAML path (its results; for sigma/margins/bode: "
+                                            "its turbine).")] = "table1",
     out: Annotated[Path | None, typer.Option(help="Output file or folder.")] = None,
+    controller: Annotated[
+        list[str] | None,
+        typer.Option(help="sigma, margins, bode: controller name(s), comma separated (default: sigma: the "
+                          "synthesised LPV controllers; margins, bode: every controller config)."),
+    ] = None,
+    wind: Annotated[float, typer.Option(help="bode: wind speed of the operating point \\[m/s].")] = 20.0,
+    grid: Annotated[int, typer.Option(help="sigma: grid points per scheduling parameter.", min=2)] = 5,
 ) -> None:
-    """Draw a figure (Cp surface, paper Fig. 5, sweep, time series)."""
+    """Draw a figure: Cp surface, paper Fig. 5, sweep, time series, or a linear analysis.
+
+    sigma: the closed-loop largest singular value against frequency over the
+    scheduling grid, gamma as a line. margins: gain and phase margins of the
+    pitch loop against wind speed at 7 % and 15 % air, every controller (the
+    PIs included; the table is written next to the figure as CSV). bode: the
+    loop gain at one wind speed. Linear figures go to results/analysis/.
+    """
     if what not in PLOT_KINDS:
         raise ConfigError([f"plot: WHAT: unknown plot '{what}' (expected one of {', '.join(PLOT_KINDS)})"])
     if what == "cp":
@@ -462,10 +604,58 @@ def plot(
         path = out if out is not None and out.suffix else (out or Path("results")) / "cp_surface.png"
         typer.echo(f"wrote {plot_cp_surface(load_surface(turbine.aerodynamics), turbine, path)}")
         return
+    if what in _LINEAR_KINDS:
+        for path in _plot_linear(what, study, out, _split(controller), wind, grid):
+            typer.echo(f"wrote {path}")
+        return
     from wtftc.report import plot_study
 
     for path in plot_study(what, study, out=out):
         typer.echo(f"wrote {path}")
+
+
+def _plot_linear(what: str, study: str, out: Path | None, names: list[str] | None, wind: float,
+                 n_grid: int) -> list[Path]:
+    """sigma / margins / bode (wtftc.analysis), with a status line per controller."""
+    import numpy as np
+
+    from wtftc.analysis import (
+        analysis_controllers,
+        loop_frequency_response,
+        margins_table,
+        sigma_grid,
+    )
+    from wtftc.config import load_study
+    from wtftc.plots import plot_bode, plot_margins, plot_sigma
+
+    base = out if out is not None and out.suffix else (out or Path("results") / "analysis") / what
+    turbine = load_study(study).turbine
+    if what == "sigma":
+        entries = [e for e in analysis_controllers(names) if e["type"] == "lpv"]
+        if not entries:
+            raise ConfigError(["--controller: sigma needs LPV controllers (e.g. aftc, pftc)"])
+        omega = np.logspace(-3, 3, 400)
+        grids = {}
+        for e in entries:
+            _status(f"sigma: {e['name']}, {n_grid}^{len(e['controller'].parameters)} grid points")
+            grids[e["name"]] = sigma_grid(e["controller"], omega, n_grid=n_grid)
+            g = grids[e["name"]]
+            _status(f"sigma: {e['name']}: peak {g['peak'].max():.4g} <= gamma {g['gamma'].max():.4g}: "
+                    f"{'yes' if g['peak'].max() <= g['gamma'].max() * (1 + 1e-6) else 'NO'}")
+        return plot_sigma(grids, out=base)
+    entries = analysis_controllers(names)
+    if what == "margins":
+        _status(f"margins: {len(entries)} controller(s) x 2 air contents x 15 wind speeds")
+        df = margins_table(entries, turbine)
+        paths = plot_margins(df, out=base)
+        csv = paths[0].with_suffix(".csv")
+        df.to_csv(csv, index=False, float_format="%.6g")
+        return [*paths, csv]
+    omega = np.logspace(-2, 2.5, 500)
+    _status(f"bode: {len(entries)} controller(s) at v = {wind:g} m/s")
+    resp = {e["name"]: {a: loop_frequency_response(e, turbine, wind, a, omega) for a in (7.0, 15.0)}
+            for e in entries}
+    return plot_bode(resp, omega, v=wind, out=base)
 
 
 def run() -> None:  # pragma: no cover - console entry for `python -m wtftc.cli`

@@ -256,93 +256,42 @@ def _first_seed_cases(df: pd.DataFrame) -> pd.DataFrame:
     return ok[ok.seed_index == ok.seed_index.min()]
 
 
-def _style(role: str | None):
-    return {"aftc": ("C0", "-"), "pftc": ("C1", "--"), "reference": ("C3", "-")}.get(role or "", (None, ":"))
-
-
 def plot_fig5(study_dir: Path, *, t_max: float = 50.0, rated_speed: float = 162.0, out: Path | None = None) -> list[Path]:
     """Paper Fig. 5: first ``t_max`` s of omega_g and beta, each controller, 7 % and 15 %.
 
-    Writes ``fig5.png`` and ``fig5.pdf`` (or ``out`` with both suffixes).
+    Paper style (:func:`wtftc.plots.plot_fig5_paper`: one column wide, 8 pt,
+    display names, the AFTC drawn on top). Writes ``fig5.png`` and
+    ``fig5.pdf`` (or ``out`` with both suffixes).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from wtftc.plots import plot_fig5_paper
 
     d = Path(study_dir)
-    df = _first_seed_cases(load_metrics(d))
-    airs = sorted(df.air_content_pct.unique())
-    if not airs:
-        raise ValueError("no finished cases to plot")
-    fig, axes = plt.subplots(3, len(airs), figsize=(5.2 * len(airs), 7.5), sharex=True, squeeze=False)
-    for j, air in enumerate(airs):
-        sub = df[df.air_content_pct == air]
-        sub = sub.assign(_o=sub.controller.map(lambda c: _ROLE_ORDER.get(controller_role(c) or "", 9))).sort_values("_o")
-        for _, r in sub.iterrows():
-            s = load_series(d, r.case_id)
-            k = s["t"] <= t_max
-            color, ls = _style(controller_role(r.controller))
-            axes[0, j].plot(s["t"][k], s["omega_g"][k] - rated_speed, color=color, ls=ls, lw=1, label=r.controller)
-            beta = np.degrees(s["beta"][k])
-            axes[1, j].plot(s["t"][k], beta.mean(axis=1) if beta.ndim == 2 else beta, color=color, ls=ls, lw=1, label=r.controller)
-            if "v_eff" in s and j == j:
-                axes[2, j].plot(s["t"][k], s["v_eff"][k], color=color, ls=ls, lw=0.8, label=r.controller)
-        axes[0, j].set_title(f"air content {air:g} %")
-        axes[0, j].set_ylabel("omega_g - omega_g,nom [rad/s]")
-        axes[1, j].set_ylabel("beta (blade mean) [deg]")
-        axes[2, j].set_ylabel("rotor-effective wind [m/s]")
-        axes[2, j].set_xlabel("t [s]")
-        for a in axes[:, j]:
-            a.grid(alpha=0.3)
-        axes[0, j].legend(loc="upper right", fontsize=8)
-    fig.suptitle(f"First {t_max:g} s (paper Fig. 5); seed index {int(df.seed_index.min())}")
-    fig.tight_layout()
-    base = Path(out) if out else d / "fig5"
-    base = base.with_suffix("") if base.suffix in (".png", ".pdf") else base
-    paths = [base.with_suffix(".png"), base.with_suffix(".pdf")]
-    for p in paths:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(p, dpi=130)
-    plt.close(fig)
-    return paths
+    return plot_fig5_paper(d, _first_seed_cases(load_metrics(d)), t_max=t_max, rated_speed=rated_speed,
+                           out=out, load_series=load_series)
 
 
 def plot_air_content_sweep(study_dir: Path, tab: Table1 | None = None, *, out: Path | None = None) -> Path:
-    """Both normalised metrics against air content, one line per controller."""
-    import matplotlib
+    """Both normalised metrics against air content (paper style), and the table of its numbers.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Writes ``air_content_sweep.png``/``.pdf`` (:func:`wtftc.plots.plot_sweep_paper`:
+    all controllers on a log axis, the LPV controllers on a linear one, 95 % CI
+    error bars with n stated) and, next to the figure, ``<name>.csv`` and
+    ``<name>.md`` with the plotted values. Returns the PNG path.
+    """
+    from wtftc.plots import plot_sweep_paper, sweep_markdown, sweep_table
+    from wtftc.sim.runner import _atomic_write
 
     d = Path(study_dir)
     if tab is None:
         tab = build_table1(load_metrics(d))
-    f = tab.frame
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for c, sub in f.groupby("controller", sort=False):
-        sub = sub.sort_values("air_content_pct")
-        color, ls = _style(controller_role(c))
-        div = sub.n_diverged > 0
-        for a, m in zip(axes, ("speed_error", "pitch_rate"), strict=True):
-            a.errorbar(sub.air_content_pct, sub[f"{m}_norm"], yerr=sub[f"{m}_ci95"].fillna(0.0), color=color, ls=ls, marker="o", capsize=3, label=c)
-            if div.any():
-                a.plot(sub.air_content_pct[div], sub[f"{m}_norm"][div], "kx", ms=10, mew=2,
-                       label=f"{c}: diverged run(s), integral up to t_end")
-    c0, s0 = tab.normalized_to
-    axes[0].set_ylabel(f"int e^2 / ({c0} at {s0}) [-]")
-    axes[1].set_ylabel(f"int beta_dot^2 / ({c0} at {s0}) [-]")
-    for a in axes:
-        a.set_xlabel("air content in the pitch oil [%]")
-        a.grid(alpha=0.3)
-        a.legend(fontsize=8)
-    axes[0].set_yscale("log")
-    axes[1].set_yscale("log")
-    fig.tight_layout()
     p = Path(out) if out else d / "air_content_sweep.png"
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
-    return p
+    p = p if p.suffix else p / "air_content_sweep.png"
+    paths = plot_sweep_paper(tab, out=p)
+    table = sweep_table(tab.frame, int(tab.frame.n_seeds.max()))
+    base = paths[0].with_suffix("")
+    _atomic_write(base.with_suffix(".csv"), table.to_csv(index=False, float_format="%.6g").encode())
+    _atomic_write(base.with_suffix(".md"), sweep_markdown(table, tab.normalized_to).encode())
+    return paths[0]
 
 
 def plot_timeseries(study_dir: Path, case_id: str, *, t_max: float | None = None, rated_speed: float = 162.0, out: Path | None = None) -> Path:

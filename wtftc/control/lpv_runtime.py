@@ -409,5 +409,9 @@ def build_lpv_controller(cfg, turbine, scenario) -> ControllerSpec:
         name=cfg.name, kind=KIND_LPV, params=params, state0=state0,
         info={"type": "lpv", "gamma": ctrl.gamma, "file": str(res.path), "synthesis_of": synth.name,
               "wind_source": rt.wind_source, "fault_source": rt.fault_source, "discretization": rt.discretization,
-              "diagnosis_error": "none" if dp is None else err.kind, "theta_f_index": n + 2},
+              "diagnosis_error": "none" if dp is None else err.kind, "theta_f_index": n + 2,
+              # state entries the kernel stores with the series (issue 16): the wind estimate
+              # (wind estimator state [5]) and the omega_n^2 scheduled on (AFTC only)
+              "record": {**({"v_hat": int(params[22]) + 5} if wp is not None else {}),
+                         **({"theta_f_hat": n + 2} if rt.fault_source != "fault_free" else {})}},
     )

@@ -570,11 +570,14 @@ def _run(
     decimation,
     out_f,
     out_b,
+    rec_idx,
+    out_c,
 ):
     """The time loop. Returns (status, k_end, ise_omega_g, ise_beta_dot).
 
     out_f columns: t, omega_g, omega_r, T_g, P_g, v_eff, tower_x, theta_f_true
     out_b: [:, 0:3] beta, [:, 3:6] beta_meas, [:, 6:9] beta_ref
+    out_c[:, j]: controller state entry rec_idx[j] after the step (issue 16: v_hat, theta_f_hat)
     """
     ts = p[P_TS]
     h = ts / n_sub
@@ -659,6 +662,8 @@ def _run(
                 out_b[k_out, i] = x[X_B + i]
                 out_b[k_out, 3 + i] = y[Y_BETA1 + i]
                 out_b[k_out, 6 + i] = u[i]
+            for j in range(rec_idx.size):  # recorded controller signals (issue 16)
+                out_c[k_out, j] = cstate[rec_idx[j]]
             k_out += 1
         for js in range(n_sub):
             # delay lines: write the current references, read the delayed ones
@@ -901,12 +906,16 @@ def simulate(
     u0[U_T_G] = x[X_TG]
     cstate = np.array(controller.state0, dtype=np.float64, copy=True)
     cparams = np.ascontiguousarray(controller.params, dtype=np.float64)
+    # --- recorded controller signals (issue 16): state entries named by spec.info["record"]
+    rec = dict(controller.info.get("record", {}))
+    rec_idx = np.array(list(rec.values()), dtype=np.int64)
+    out_c = np.full((n_out, rec_idx.size), np.nan)
     t_k = time.perf_counter()
     c_k = time.thread_time()
     status, k_end, ise_w, ise_b = _run(
         x, pin.plant, pin.surface.packed, n, n_sub, pin.wind.v_rotor, pin.alpha, pin.noise,
         pin.phi_dt, pin.gam_dt, pin.phi_tw, pin.gam_tw, pin.phi_dh, pin.gam_dh, pin.gsl_dt, pin.gsl_tw, pin.fac_cum, pin.d_pitch, pin.d_conv,
-        int(controller.kind), cparams, cstate, u0, decimation, out_f, out_b,
+        int(controller.kind), cparams, cstate, u0, decimation, out_f, out_b, rec_idx, out_c,
     )
     kernel_time = time.perf_counter() - t_k
     kernel_cpu = time.thread_time() - c_k
@@ -926,4 +935,5 @@ def simulate(
         wall_time=time.perf_counter() - t_wall,
         kernel_time=kernel_time,
         info={"controller": controller.name, "n_sub": n_sub, "kernel_cpu_time": kernel_cpu, "seed": scenario.seed if seed is None else int(seed)},
+        **{name: out_c[:n_keep, j].copy() for j, name in enumerate(rec)},  # v_hat, theta_f_hat (issue 16)
     )

@@ -16,8 +16,11 @@ numbers. Controllers and air contents that share the wind model share the
 wind and noise realisation (common random numbers), so comparisons between
 them are paired.
 
-Files of a case ``cases/<case_id>.h5`` (datasets with a ``unit`` attribute;
-the metrics row, the resolved configs and the hashes as root attributes) and
+Files of a case ``cases/<case_id>.h5`` (datasets with a CF ``units``
+attribute, attached to the time coordinate ``t`` (an HDF5 dimension scale,
+``standard_name`` time) and, for per-blade series, to ``blade``; root
+attributes: the metrics row, the resolved configs, the hashes, the sample times,
+the git SHA and the library versions: :func:`_write_h5`) and
 ``cases/<case_id>.done.json`` (the completion record: the row, the config
 hash and the SHA-256 of the HDF5 file).
 """
@@ -45,7 +48,11 @@ __all__ = [
     "Case",
     "CaseOutcome",
     "ROW_COLUMNS",
+    "ROW_UNITS",
     "SERIES_UNITS",
+    "UNITS_SIDECAR",
+    "write_units_sidecar",
+    "execute_row_base",
     "air_content_pct",
     "case_id_for",
     "case_seed",
@@ -82,7 +89,7 @@ ROW_COLUMNS: tuple[str, ...] = (
     "root_entropy",
 )
 
-#: Units of the stored time series (dataset attribute ``unit``).
+#: Units of the stored time series (dataset attribute ``units``, CF; files before 0.2 used ``unit``).
 SERIES_UNITS: dict[str, str] = {
     "t": "s",
     "omega_g": "rad/s",
@@ -98,6 +105,38 @@ SERIES_UNITS: dict[str, str] = {
     "theta_f_true": "rad^2/s^2",
     "theta_f_hat": "rad^2/s^2",
 }
+
+#: What the series are (dataset attribute ``long_name``).
+SERIES_LONG_NAMES: dict[str, str] = {
+    "t": "time",
+    "omega_g": "generator speed (true)",
+    "omega_r": "rotor speed (true)",
+    "beta": "pitch angle per blade (true)",
+    "beta_meas": "measured pitch angle per blade",
+    "beta_ref": "pitch reference per blade",
+    "T_g": "generator torque",
+    "P_g": "generator power",
+    "v_eff": "rotor-effective wind speed (true)",
+    "v_hat": "estimated rotor-effective wind speed (the LPV controller's wind estimator)",
+    "tower_x": "tower-top fore-aft displacement",
+    "theta_f_true": "true omega_n^2, mean over the blades",
+    "theta_f_hat": "omega_n^2 the LPV controller scheduled on (diagnosis after its error and the clip)",
+}
+
+#: Units of the columns of ``metrics.csv`` ("" for identity and text columns); written as
+#: the sidecar :data:`UNITS_SIDECAR` next to it.
+ROW_UNITS: dict[str, str] = {
+    **{k: "" for k in ROW_COLUMNS},
+    "air_content_pct": "%",
+    "mean_wind_m_s": "m/s",
+    **METRIC_UNITS,
+    "duration": "s",
+    "wall_time": "s",
+    "kernel_time": "s",
+}
+
+#: File name of the units of ``metrics.csv``: a JSON object ``{column: unit}`` in its folder.
+UNITS_SIDECAR = "metrics.units.json"
 
 
 def air_content_pct(scenario: Scenario, turbine: Turbine) -> float:
@@ -290,24 +329,86 @@ def _code_hash() -> str:
     return source_hash()
 
 
+def _git_sha() -> str:
+    """HEAD of the git checkout the package runs from, else ``"unknown"`` (an installed wheel)."""
+    import subprocess
+
+    pkg = Path(__file__).resolve().parents[1]
+    if "site-packages" in pkg.parts or "dist-packages" in pkg.parts:
+        return "unknown"
+    try:
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel", "HEAD"], capture_output=True, text=True,
+                             timeout=5, cwd=pkg)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    lines = top.stdout.split()
+    if top.returncode != 0 or len(lines) != 2 or Path(lines[0]).resolve() != pkg.parent.resolve():
+        return "unknown"
+    return lines[1]
+
+
+_GIT: list[str] = []
+
+
+def git_sha() -> str:
+    """Cached :func:`_git_sha` (one ``git`` call per process)."""
+    if not _GIT:
+        _GIT.append(_git_sha())
+    return _GIT[0]
+
+
+def library_versions() -> dict[str, str]:
+    """Versions of Python and of the libraries that determine a case's numbers."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version(), "wtftc": _package_version()}
+    for dist in ("numpy", "numba", "llvmlite", "scipy", "h5py", "pydantic"):
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = "n/a"
+    return out
+
+
 def _write_h5(buf: io.BytesIO, case: Case, result: Any, row: dict) -> None:
     import h5py
 
+    ts = float(case.turbine.measurement.sample_time)
     with h5py.File(buf, "w") as f:
+        t = f.create_dataset("t", data=np.asarray(result.t, float), compression="gzip", compression_opts=4,
+                             shuffle=True)
+        t.attrs.update(units="s", standard_name="time", long_name="time since the start of the run", axis="T")
+        t.make_scale("t")
+        n = t.shape[0]
+        blade = f.create_dataset("blade", data=np.arange(1, 4, dtype=np.int8))
+        blade.attrs.update(units="1", long_name="blade number")
+        blade.make_scale("blade")
         for name, unit in SERIES_UNITS.items():
+            if name == "t":
+                continue
             val = getattr(result, name, None)
             if val is None:
                 continue
             arr = np.asarray(val)
-            if arr.dtype.kind != "f" or arr.ndim == 0:
+            if arr.dtype.kind != "f" or arr.ndim == 0 or arr.shape[0] != n:
                 continue
             ds = f.create_dataset(name, data=arr, compression="gzip", compression_opts=4, shuffle=True)
-            ds.attrs["unit"] = unit
+            ds.attrs["units"] = unit
+            ds.attrs["long_name"] = SERIES_LONG_NAMES.get(name, name)
+            ds.dims[0].attach_scale(t)
+            if arr.ndim == 2 and arr.shape[1] == 3:
+                ds.dims[1].attach_scale(blade)
         for k, v in row.items():
             if v is None:
                 continue
             f.attrs[k] = v
         f.attrs["metric_units"] = json.dumps(METRIC_UNITS)
+        f.attrs["sample_time_s"] = ts  # control and measurement sample time of the run
+        f.attrs["stored_sample_time_s"] = ts * case.decimation  # spacing of the stored series
+        f.attrs["decimation"] = int(case.decimation)
+        f.attrs["git_sha"] = git_sha()
+        f.attrs["library_versions"] = json.dumps(library_versions())
         f.attrs["turbine_json"] = case.turbine.model_dump_json()
         f.attrs["scenario_json"] = case.scenario.model_dump_json()
         f.attrs["controller_json"] = json.dumps(case.controller_config)
@@ -315,17 +416,27 @@ def _write_h5(buf: io.BytesIO, case: Case, result: Any, row: dict) -> None:
         f.attrs["pitch_rate_source"] = "true pitch (actuator output), mean over the three blades"
 
 
-def execute_case(case: Case) -> CaseOutcome:
-    """Run one case (in any process) and return its row and HDF5 bytes.
+def write_units_sidecar(folder: Path) -> Path:
+    """Write ``<folder>/metrics.units.json`` (:data:`ROW_UNITS`) unless it is already current.
 
-    A run that the kernel reports as diverged is a result (``status`` =
-    ``"diverged"``, metrics up to ``t_end``); an exception in the run gives
-    ``status`` = ``"failed"`` with the message in ``reason`` and no series.
+    ``pd.read_csv("metrics.csv")`` stays a plain read; the units come from
+    ``json.load(open("metrics.units.json"))`` (or :func:`wtftc.load_results`,
+    which puts them in ``df.attrs["units"]``).
     """
-    from wtftc.sim.kernel import simulate
+    path = Path(folder) / UNITS_SIDECAR
+    data = (json.dumps(ROW_UNITS, indent=1) + "\n").encode()
+    try:
+        if path.read_bytes() == data:
+            return path
+    except OSError:
+        pass
+    _atomic_write(path, data)
+    return path
 
-    start = time.perf_counter()
-    base = {
+
+def execute_row_base(case: Case) -> dict:
+    """The identity and provenance columns of a case's ``metrics.csv`` row (no metrics yet)."""
+    return {
         "case_id": case.case_id,
         "study": case.study,
         "scenario": case.scenario_name,
@@ -342,6 +453,19 @@ def execute_case(case: Case) -> CaseOutcome:
         "package_version": _package_version(),
         "root_entropy": str(case.root_entropy),
     }
+
+
+def execute_case(case: Case) -> CaseOutcome:
+    """Run one case (in any process) and return its row and HDF5 bytes.
+
+    A run that the kernel reports as diverged is a result (``status`` =
+    ``"diverged"``, metrics up to ``t_end``); an exception in the run gives
+    ``status`` = ``"failed"`` with the message in ``reason`` and no series.
+    """
+    from wtftc.sim.kernel import simulate
+
+    start = time.perf_counter()
+    base = execute_row_base(case)
     try:
         result = simulate(
             case.turbine,
@@ -431,6 +555,7 @@ def store_outcome(outcome: CaseOutcome, cases_dir: Path) -> Path:
     }
     rec_path = cases_dir / f"{outcome.case_id}.done.json"
     _atomic_write(rec_path, json.dumps(record, indent=1, sort_keys=True).encode())
+    write_units_sidecar(cases_dir.parent)  # the units of the metrics.csv of this folder
     return rec_path
 
 
