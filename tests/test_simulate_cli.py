@@ -37,8 +37,8 @@ def test_simulate_nominal7_reference_60s_writes_the_files(tmp_path):
     assert "nominal7__reference__s000" in r.stdout and "int e^2" in r.stdout  # the printed table
     h5 = out / "cases" / f"{row.case_id}.h5"
     with h5py.File(h5, "r") as f:
-        assert f["omega_g"].attrs["unit"] == "rad/s"
-        assert f["beta"].attrs["unit"] == "rad" and f["beta"].shape[1] == 3
+        assert f["omega_g"].attrs["units"] == "rad/s"
+        assert f["beta"].attrs["units"] == "rad" and f["beta"].shape[1] == 3
         assert f["t"][-1] > 59.0
         assert f.attrs["ise_omega_g"] == row.ise_omega_g
         assert json.loads(f.attrs["metric_units"])["ise_beta_dot"] == "deg^2/s"

@@ -82,7 +82,7 @@ def physical_plant(turbine, v: float, air_content_pct: float, surface=None):
                                             wn * wn, 2.0 * ze * wn)
     k = 6  # the physical states; the weight states (W_D, W_S, W_M) do not reach y
     return control.ss(A[:k, :k], B2[:k], C2[:, :k], np.zeros((3, 1)), inputs=["beta_ref"], outputs=list(_Y),
-                      states=list(STATE_NAMES[:k]), name=f"P(v={v:g}, air={air_content_pct:g}%)")
+                      states=list(STATE_NAMES[:k]), name="P_turbine")
 
 
 def theta_f_at(turbine, air_content_pct: float) -> float:
@@ -124,22 +124,25 @@ def controller_statespace(entry: dict, turbine, v: float, air_content_pct: float
     return _pi_statespace(entry["config"], turbine, v, surface)
 
 
-def analysis_controllers(names: list[str] | None = None, *, root: Path | None = None) -> list[dict]:
+def analysis_controllers(names: list[str] | None = None, *, root: Path | None = None,
+                         skipped: list[str] | None = None) -> list[dict]:
     """Controllers to analyse: each ``{"name", "type", "config", "controller" (LPV: Controller)}``.
 
     ``names=None``: every controller config on the search path; LPV configs that
-    reuse another's synthesis (``synthesis_of``) are skipped (same linear
-    controller). LPV controllers are read from ``results/controllers/<name>.h5``
-    (never synthesised here).
+    reuse another's synthesis (``synthesis_of``) are left out (same linear
+    controller), and so are LPV controllers not synthesised yet (their names
+    are appended to ``skipped``). LPV controllers are read from
+    ``results/controllers/<name>.h5``; they are never synthesised here.
 
     Raises
     ------
-    FileNotFoundError
-        An LPV controller has not been synthesised (run ``wtftc synthesize``).
+    wtftc.errors.WtftcError
+        A *named* LPV controller has not been synthesised (run ``wtftc synthesize``).
     """
     from wtftc.api import read_controller
     from wtftc.cache import stable_path
     from wtftc.config import available, load_controller
+    from wtftc.errors import WtftcError
 
     out = []
     for name in names or available("controller"):
@@ -150,8 +153,12 @@ def analysis_controllers(names: list[str] | None = None, *, root: Path | None = 
             target = cfg.synthesis_of or cfg.name
             path = stable_path(target, root)
             if not path.exists():
-                raise FileNotFoundError(2, f"controller '{name}' is not synthesised "
-                                           f"(run: wtftc synthesize --controller {target})", str(path))
+                if names is None:
+                    if skipped is not None:
+                        skipped.append(cfg.name)
+                    continue
+                raise WtftcError(f"controller '{name}' is not synthesised: no {path} "
+                                 f"(run: wtftc synthesize --controller {target})")
             out.append({"name": cfg.name, "type": "lpv", "config": cfg, "controller": read_controller(path)})
         else:
             out.append({"name": cfg.name, "type": str(getattr(cfg, "type", "reference")), "config": cfg,

@@ -630,10 +630,15 @@ def _plot_linear(what: str, study: str, out: Path | None, names: list[str] | Non
 
     base = out if out is not None and out.suffix else (out or Path("results") / "analysis") / what
     turbine = load_study(study).turbine
+    skipped: list[str] = []
+    entries = analysis_controllers(names, skipped=skipped)
+    if skipped:
+        _status(f"{what}: left out (not synthesised; run wtftc synthesize): {', '.join(skipped)}")
     if what == "sigma":
-        entries = [e for e in analysis_controllers(names) if e["type"] == "lpv"]
+        entries = [e for e in entries if e["type"] == "lpv"]
         if not entries:
-            raise ConfigError(["--controller: sigma needs LPV controllers (e.g. aftc, pftc)"])
+            raise WtftcError("sigma needs synthesised LPV controllers (--controller aftc,pftc; "
+                             "run wtftc synthesize first)")
         omega = np.logspace(-3, 3, 400)
         grids = {}
         for e in entries:
@@ -643,7 +648,6 @@ def _plot_linear(what: str, study: str, out: Path | None, names: list[str] | Non
             _status(f"sigma: {e['name']}: peak {g['peak'].max():.4g} <= gamma {g['gamma'].max():.4g}: "
                     f"{'yes' if g['peak'].max() <= g['gamma'].max() * (1 + 1e-6) else 'NO'}")
         return plot_sigma(grids, out=base)
-    entries = analysis_controllers(names)
     if what == "margins":
         _status(f"margins: {len(entries)} controller(s) x 2 air contents x 15 wind speeds")
         df = margins_table(entries, turbine)

@@ -145,6 +145,7 @@ DISPLAY_NAMES: dict[str, str] = {
 _LINE_STYLES: dict[str, tuple[str, tuple, float, int, str]] = {
     "aftc": ("#1f3b73", (), 0.8, 4, "o"),
     "pftc": ("#e08a1e", (4.0, 1.6), 1.5, 3, "s"),
+    "aftc_oracle": ("#8fb8de", (3.0, 1.2), 1.8, 3, "D"),
     "reference": ("#b2182b", (1.2, 1.2), 0.9, 2, "^"),
     "reference_scheduled": ("#7b3294", (5.0, 1.5, 1.2, 1.5), 0.9, 2, "v"),
 }
@@ -156,12 +157,20 @@ def display_name(name: str) -> str:
     return DISPLAY_NAMES.get(str(name), str(name))
 
 
-def line_style(name: str, role: str | None = None, index: int = 0) -> dict:
-    """Keyword arguments for ``plot`` of a controller's line (paper style)."""
-    key = str(name) if str(name) in _LINE_STYLES else (role or "")
+def line_style(name: str, role: str | None = None, index: int | None = None) -> dict:
+    """Keyword arguments for ``plot`` of a controller's line (paper style).
+
+    The shipped controllers have fixed styles; another controller gets a
+    colour of its own (by ``index``, default: from a hash of its name) so that it
+    never looks like a shipped one.
+    """
+    import zlib
+
+    key = str(name)
     if key in _LINE_STYLES:
         c, dashes, lw, z, m = _LINE_STYLES[key]
     else:
+        index = zlib.crc32(key.encode()) if index is None else index
         c, dashes, lw, z, m = _OTHER_COLOURS[index % len(_OTHER_COLOURS)], (2.0, 1.0), 0.9, 1, "D"
     kw = {"color": c, "lw": lw, "zorder": z, "marker": m, "label": display_name(name)}
     if dashes:
@@ -171,7 +180,7 @@ def line_style(name: str, role: str | None = None, index: int = 0) -> dict:
 
 def draw_order(names) -> list[str]:
     """Controllers in drawing order: lowest z-order (PIs) first, the AFTC last (on top)."""
-    return sorted(names, key=lambda n: (line_style(n, _role(n))["zorder"], str(n)))
+    return sorted(names, key=lambda n: (line_style(n)["zorder"], str(n)))
 
 
 def _role(name: str) -> str | None:
@@ -182,7 +191,12 @@ def _role(name: str) -> str | None:
 
 def paper_style():
     """Context manager applying :data:`PAPER_RC` (``with paper_style(): ...``)."""
+    import logging
+
     import matplotlib
+
+    # fontTools (embedding TrueType fonts in the PDF) logs harmless timestamp warnings
+    logging.getLogger("fontTools").setLevel(logging.ERROR)
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -389,6 +403,9 @@ def plot_run(result, *, t_max: float | None = None, title: str | None = None, pa
 # --------------------------------------------------------------------------- linear analysis (issue 16)
 
 
+_PARAM_TEX = {"theta_op": r"$\theta_\mathrm{op}$", "theta_f": r"$\theta_f$"}
+
+
 def plot_sigma(grids: dict[str, dict], *, out: Path) -> list[Path]:
     """Closed-loop sigma_max(T_zw(j omega)) over the scheduling grid, one panel per controller.
 
@@ -405,26 +422,25 @@ def plot_sigma(grids: dict[str, dict], *, out: Path) -> list[Path]:
         for a, name in zip(axes[0], names, strict=True):
             g = grids[name]
             col = line_style(name, _role(name))["color"]
-            for s in g["sigma"]:
-                a.loglog(g["omega"], s, color=col, lw=0.4, alpha=0.6)
+            for i, sv in enumerate(g["sigma"]):
+                a.loglog(g["omega"], sv, color=col, lw=0.4, alpha=0.6,
+                         label=f"{len(g['points'])} grid points" if i == 0 else None)
             gam = np.unique(np.round(g["gamma"], 6))
             for i, gv in enumerate((gam.min(), gam.max()) if gam.size > 1 else (gam[0],)):
                 a.axhline(gv, color="k", lw=0.8, dashes=(4, 2) if i else (),
                           label=(rf"$\gamma = {gv:.3g}$" if gam.size == 1 else
                                  (rf"$\gamma_n = {gv:.3g}$" if i == 0 else rf"$\gamma_f = {gv:.3g}$")))
-            i_pk = int(np.argmax(g["peak"]))
-            pk = g["points"][i_pk]
-            a.set_title(f"{display_name(name)}: peak {g['peak'].max():.3g} at "
-                        + ", ".join(f"{k} = {v:.3g}" for k, v in pk.items()), fontsize=7)
+            pk = g["points"][int(np.argmax(g["peak"]))]
+            where = ", ".join(rf"{_PARAM_TEX.get(k, k)} = {v:.3g}" for k, v in pk.items())
+            a.set_title(f"{display_name(name)}: peak {g['peak'].max():.3g} at\n{where}")
             a.set_xlabel(r"$\omega$ [rad/s]")
+            a.set_ylim(top=1.3 * float(gam.max()))
             a.grid(True, which="both")
             a.legend(loc="lower left")
             if not g["stable"].all():
                 a.text(0.5, 0.5, f"{int((~g['stable']).sum())} unstable grid points", transform=a.transAxes,
                        ha="center", color="r")
         axes[0, 0].set_ylabel(r"$\bar\sigma(T_{zw}(j\omega))$ [-]")
-        n = len(grids[names[0]]["points"])
-        fig.suptitle(f"closed loop of the synthesis over the scheduling grid ({n} points each)", fontsize=8)
         fig.tight_layout(pad=0.3)
         return _save(fig, out)
 
