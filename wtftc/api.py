@@ -431,9 +431,9 @@ class Controller:
         --------
         >>> c = wtftc.read_controller(aftc_path)
         >>> G = c.to_statespace({"theta_op": 20.0, "theta_f": 100.0}, units="SI")
-        >>> G.input_labels, G.output_labels, G.nstates == c.to_statespace({"theta_op": 20.0}).nstates
-        (['omega_g', 'omega_r', 'beta'], ['beta_ref'], True)
-        >>> c.to_statespace({"theta_op": 30.0})
+        >>> G.input_labels, G.output_labels, G.nstates
+        (['omega_g', 'omega_r', 'beta'], ['beta_ref'], 9)
+        >>> c.to_statespace({"theta_op": 30.0, "theta_f": 100.0})
         Traceback (most recent call last):
         ...
         ValueError: theta_op = 30 m/s is outside the design range [18, 25] m/s

@@ -289,7 +289,10 @@ def sweep_markdown(table, normalized_to: tuple[str, str]) -> str:
     def f(v, ci):
         if not np.isfinite(v):
             return "-"
-        return f"{v:.3g} +- {ci:.2g}" if np.isfinite(ci) else f"{v:.3g}"
+        txt = f"{v:.3f}" if abs(v) < 100 else f"{v:.4g}"
+        if np.isfinite(ci):
+            txt += f" +- {ci:.3f}" if abs(ci) < 100 else f" +- {ci:.3g}"
+        return txt
 
     for _, r in table.iterrows():
         lines.append(f"| {r.air_content_pct:g} | {r.display_name} | {f(r.speed_error_norm, r.speed_error_ci95)} | "
@@ -314,8 +317,10 @@ def plot_sweep_paper(tab, *, out: Path) -> list[Path]:
     c0, s0 = tab.normalized_to
     with paper_style():
         fig, axes = plt.subplots(2, 2, figsize=(PAGE_WIDTH_IN * 0.62, 3.6), sharex=True)
-        metrics = (("speed_error", r"$\int e^2\,dt$ / " + display_name(c0) + f" at {s0}"),
-                   ("pitch_rate", r"$\int \dot\beta^2\,dt$ / " + display_name(c0) + f" at {s0}"))
+        metrics = (("speed_error", r"$\int e^2\,dt$ (normalised) [-]"),
+                   ("pitch_rate", r"$\int \dot{\beta}^{\,2}\,dt$ (normalised) [-]"))
+        ref_air = f.loc[f.scenario == s0, "air_content_pct"]
+        ref_txt = f"{display_name(c0)} at {ref_air.iloc[0]:g} % air" if len(ref_air) else f"{display_name(c0)} at {s0}"
         for row, names in ((0, list(f.controller.unique())), (1, lpv)):
             for col, (m, label) in enumerate(metrics):
                 a = axes[row, col]
@@ -337,7 +342,8 @@ def plot_sweep_paper(tab, *, out: Path) -> list[Path]:
                 a.set_ylabel(label)
         h, lab = axes[0, 0].get_legend_handles_labels()
         order = np.argsort([_legend_rank(x) for x in lab])
-        ci = f"error bars: 95 % CI, n = {', '.join(map(str, n))} seeds (paired)"
+        ci = (f"normalised to {ref_txt} (= 1); error bars: 95 % CI of the paired ratio, "
+              f"n = {', '.join(map(str, n))} seeds")
         fig.legend([h[i] for i in order], [lab[i] for i in order] + [], loc="lower center", ncol=len(lab),
                    bbox_to_anchor=(0.5, 1.0), columnspacing=1.0, title=ci, title_fontsize=7)
         if (f.n_diverged > 0).any():
