@@ -16,6 +16,7 @@ import h5py
 import numpy as np
 import pandas as pd
 import pytest
+from _doctest_help import run_doctests
 
 import wtftc
 from wtftc.metrics import METRIC_COLUMNS, METRIC_UNITS
@@ -151,7 +152,7 @@ def test_run_study_writes_the_same_files_as_the_cli(tmp_path, monkeypatch, cli_c
     study = tmp_path / "mini.yaml"
     study.write_text("name: mini\nturbine: sloth2010\ncontrollers: [reference]\nscenarios: [nominal7]\n"
                      "seeds: 2\nroot_seed: 2010\nduration: 20.0\nnormalize: {controller: reference, "
-                     "scenario: nominal7}\ndecimation: 10\noutput_dir: results/mini\n")
+                     "scenario: nominal7}\nsecondary_normalize: null\ndecimation: 10\noutput_dir: results/mini\n")
     monkeypatch.chdir(tmp_path)
     s = wtftc.run_study(str(study), jobs=1)
     assert "2 cases: 2 ok" in repr(s) and len(repr(s)) < 300
@@ -180,21 +181,6 @@ def test_import_is_lazy_and_old_name_warns():
         assert callable(wtftc.read_controller)  # the new name does not warn
     with pytest.raises(AttributeError):
         wtftc.no_such_thing  # noqa: B018
-
-
-def run_doctests(obj, *, only=None, skip=(), globs=None):
-    """Run the doctests of ``obj`` (names containing ``only``; not those in ``skip``); (failed, attempted)."""
-    import doctest
-
-    finder = doctest.DocTestFinder(exclude_empty=True)
-    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    for t in finder.find(obj, globs={} if globs is None else dict(globs)):
-        if (only is not None and only not in t.name) or any(k in t.name for k in skip):
-            continue
-        t.globs.update(globs or {})
-        runner.run(t)
-    r = runner.summarize(verbose=False)
-    return r.failed, r.attempted
 
 
 def test_api_doctests():

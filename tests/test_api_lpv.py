@@ -16,6 +16,7 @@ import sys
 import h5py
 import numpy as np
 import pytest
+from _doctest_help import run_doctests
 
 import wtftc
 from wtftc.cache import cache_key, write_controller
@@ -24,8 +25,6 @@ from wtftc.lpv.cli_support import default_turbine
 from wtftc.lpv.design import design_controller
 from wtftc.lpv.verify import closed_loop
 from wtftc.turbine.aero import load_surface
-
-from .test_api import run_doctests
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +71,7 @@ def test_statespace_views_match_the_synthesis_closed_loop(root):
         gsi = np.asarray(Ksi(1j * wk)).reshape(1, 3)
         assert np.allclose(gsi, Tu @ gs @ np.linalg.inv(Ty), rtol=1e-10, atol=0)
     # closing the plant view with the controller view (u = K y) is the synthesis' closed loop
-    # (lower LFT in the frequency domain, D22 = 0: T_zw = P11 + P12 K P21)
+    # (lower LFT in the frequency domain: T_zw = P11 + P12 K (I - P22 K)^-1 P21, u = K y)
     P = c.plant_statespace(p)
     nw, nz = len(c.scaling["w_names"]), len(c.scaling["z_names"])
     assert P.input_labels[:nw] == list(c.scaling["w_names"]) and P.output_labels[nz:] == Ks.input_labels
@@ -80,7 +79,7 @@ def test_statespace_views_match_the_synthesis_closed_loop(root):
     for wk in w:
         g = np.asarray(P(1j * wk))
         k = np.asarray(Ks(1j * wk)).reshape(1, 3)
-        t = g[:nz, :nw] + g[:nz, nw:] @ k @ g[nz:, :nw]
+        t = g[:nz, :nw] + g[:nz, nw:] @ k @ np.linalg.solve(np.eye(3) - g[nz:, nw:] @ k, g[nz:, :nw])
         assert np.allclose(np.asarray(ref(1j * wk)), t, rtol=1e-7, atol=1e-12)
     with pytest.raises(ValueError, match="units"):
         c.to_statespace(p, units="si")

@@ -37,11 +37,14 @@ Metric(value=10.0, unit='s')
 >>> len(df) == r.result.t.size == 100   # 10 Hz storage of a 100 Hz run: t = 0, 0.1, .., 9.9 s
 True
 
-A config object instead of a name (here: the same scenario, 5 s shorter):
+Config objects instead of names (the duration defaults to the study's, 5000 s
+for ``table1``, as on the command line; give it to run shorter):
 
->>> sc = wtftc.load_scenario("nominal7").model_copy(update={"duration": 5.0})
->>> wtftc.simulate(sc, "reference", seed=0).metrics["simulated_time"].value
-5.0
+>>> sc = wtftc.load_scenario("nominal7")
+>>> cfg = wtftc.load_controller_config("reference").model_copy(update={"kp": 3.0})
+>>> r2 = wtftc.simulate(sc, cfg, duration=5.0)
+>>> r2.case_id, r2.metrics["simulated_time"].value
+('nominal7__reference__s000', 5.0)
 
 Bad names fail at once, naming the allowed values:
 
