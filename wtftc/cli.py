@@ -642,23 +642,23 @@ def _plot_linear(what: str, study: str, out: Path | None, names: list[str] | Non
         omega = np.logspace(-3, 3, 400)
         grids = {}
         for e in entries:
-            _status(f"sigma: {e['name']}, {n_grid}^{len(e['controller'].parameters)} grid points")
-            grids[e["name"]] = sigma_grid(e["controller"], omega, n_grid=n_grid)
+            with _Waiting(f"sigma: {e['name']}, {n_grid}^{len(e['controller'].parameters)} grid points"):
+                grids[e["name"]] = sigma_grid(e["controller"], omega, n_grid=n_grid)
             g = grids[e["name"]]
             _status(f"sigma: {e['name']}: peak {g['peak'].max():.4g} <= gamma {g['gamma'].max():.4g}: "
                     f"{'yes' if g['peak'].max() <= g['gamma'].max() * (1 + 1e-6) else 'NO'}")
         return plot_sigma(grids, out=base)
     if what == "margins":
-        _status(f"margins: {len(entries)} controller(s) x 2 air contents x 15 wind speeds")
-        df = margins_table(entries, turbine)
+        with _Waiting(f"margins: {len(entries)} controller(s) x 2 air contents x 15 wind speeds"):
+            df = margins_table(entries, turbine)
         paths = plot_margins(df, out=base)
         csv = paths[0].with_suffix(".csv")
         df.to_csv(csv, index=False, float_format="%.6g")
         return [*paths, csv]
     omega = np.logspace(-2, 2.5, 500)
-    _status(f"bode: {len(entries)} controller(s) at v = {wind:g} m/s")
-    resp = {e["name"]: {a: loop_frequency_response(e, turbine, wind, a, omega) for a in (7.0, 15.0)}
-            for e in entries}
+    with _Waiting(f"bode: {len(entries)} controller(s) at v = {wind:g} m/s"):
+        resp = {e["name"]: {a: loop_frequency_response(e, turbine, wind, a, omega) for a in (7.0, 15.0)}
+                for e in entries}
     return plot_bode(resp, omega, v=wind, out=base)
 
 
