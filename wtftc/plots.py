@@ -368,7 +368,8 @@ def plot_run(result, *, t_max: float | None = None, title: str | None = None, pa
 
     t = result.t
     k = np.ones_like(t, bool) if t_max is None else t <= t_max
-    with plt.rc_context(PAPER_RC):
+    leg = {"frameon": True, "framealpha": 0.85, "edgecolor": "none", "handlelength": 1.8}
+    with plt.rc_context({**PAPER_RC, "lines.linewidth": 0.6}):
         fig, axes = plt.subplots(3, 1, figsize=(COLUMN_WIDTH_IN, 3.9), sharex=True)
         axes[0].plot(t[k], result.omega_g[k], color="#1f3b73")
         axes[0].set_ylabel(r"$\omega_g$ [rad/s]")
@@ -379,7 +380,7 @@ def plot_run(result, *, t_max: float | None = None, title: str | None = None, pa
             axes[1].plot(t[k], br[:, 0] if br.ndim == 2 else br, color="#e08a1e", dashes=(3, 1.5), lw=0.7,
                          label=r"$\beta_\mathrm{ref}$")
         axes[1].set_ylabel(r"$\beta$ [deg]")
-        axes[1].legend(loc="upper right", ncol=2)
+        axes[1].legend(loc="upper right", ncol=2, **leg)
         axes[2].plot(t[k], result.v_eff[k], color="#1f3b73", label=r"$v_\mathrm{eff}$")
         if getattr(result, "v_hat", None) is not None:
             axes[2].plot(t[k], result.v_hat[k], color="#e08a1e", dashes=(3, 1.5), lw=0.7,
@@ -392,8 +393,8 @@ def plot_run(result, *, t_max: float | None = None, title: str | None = None, pa
             tw.plot(t[k], result.theta_f_hat[k], color="#b2182b", dashes=(1.2, 1.2), lw=0.7,
                     label=r"$\hat\theta_f$")
             tw.set_ylabel(r"$\omega_n^2$ [rad$^2$/s$^2$]")
-            tw.legend(loc="lower right", ncol=2)
-        axes[2].legend(loc="upper right", ncol=2)
+            tw.legend(loc="lower right", ncol=2, **leg)
+        axes[2].legend(loc="upper left", ncol=2, **leg)
         for a in axes:
             a.grid(True)
         if title:
