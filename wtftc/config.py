@@ -29,6 +29,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -317,7 +318,15 @@ def search_path() -> list[Path]:
     dirs: list[Path] = []
     env = os.environ.get("WTFTC_CONFIG_DIR")
     if env:
-        dirs += [Path(p) for p in env.split(os.pathsep) if p]
+        for p in env.split(os.pathsep):
+            if not p:
+                continue
+            if not Path(p).is_dir():
+                what = "not a folder" if Path(p).exists() else "folder not found"
+                raise ConfigError([f"WTFTC_CONFIG_DIR: {p}: {what} (expected folders holding "
+                                   "turbine/, scenarios/, controllers/ or studies/, separated by "
+                                   f"'{os.pathsep}')"])
+            dirs.append(Path(p))
     dirs.append(Path.cwd() / "configs")
     dirs.append(_REPO_CONFIGS)
     out: list[Path] = []
@@ -365,9 +374,22 @@ def resolve(kind: str, name_or_path: str | Path) -> Path:
         return p
     for d in search_path():
         p = d / KINDS[kind] / f"{s}.yaml"
+        _check_candidate(p)
         if p.is_file():
             return p
     raise ConfigError([f"{kind} '{s}': {_unknown_name(kind, s)}"])
+
+
+def _check_candidate(p: Path) -> None:
+    """A config file on the search path that exists but cannot be used is an error, never
+    skipped (skipping it would silently run the next folder's config of the same name)."""
+    if p.is_symlink() and not p.exists():
+        raise ConfigError([f"{p}: broken symbolic link (it would shadow the config of the same "
+                           "name further down the search path; fix or remove it)"])
+    if p.exists() and not p.is_file():
+        raise ConfigError([f"{p}: not a regular file (expected a YAML file)"])
+    if p.is_file() and not os.access(p, os.R_OK):
+        raise ConfigError([f"{p}: cannot read (permission denied)"])
 
 
 # --------------------------------------------------------------------------- error formatting
@@ -569,6 +591,8 @@ def _resolve_preset(kind: str, name: str, exclude: set[Path]) -> Path:
         return resolve(kind, name)
     for d in search_path():
         p = d / KINDS[kind] / f"{name}.yaml"
+        if p.resolve() not in exclude:
+            _check_candidate(p)
         if p.is_file() and p.resolve() not in exclude:
             return p
     if any((d / KINDS[kind] / f"{name}.yaml").is_file() for d in search_path()):
@@ -601,6 +625,29 @@ def _with_preset(kind: str, data: LineDict, chain: tuple[Path, ...] = ()) -> tup
     return _merge(base, rest), problems
 
 
+#: Names become file and folder names (results/controllers/NAME.h5, results/NAME/,
+#: case ids), so they are restricted to a charset that can never leave its folder.
+NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,79}$")
+NAME_RULE = "letters, digits, '_', '-', '.', '+'; starting with a letter or digit; at most 80; no '..'"
+
+
+def name_problem(name: Any) -> str | None:
+    """Why ``name`` is not a safe config name, or None."""
+    if not isinstance(name, str):
+        return f"wrong type (got {_got(name)}; expected a name)"
+    if not NAME_RE.match(name) or ".." in name:
+        return f"unsafe name (got {name!r}; expected {NAME_RULE})"
+    return None
+
+
+def _name_checks(obj: Any, data: Any, fb: str, prefix: tuple[Any, ...] = ()) -> list[str]:
+    name = getattr(obj, "name", None)
+    why = name_problem(name)
+    if why is None:
+        return []
+    return [f"{_where(data, ('name',), fb)}: {_dotted(prefix + ('name',))}: {why}"]
+
+
 def _default_name(data: LineDict, source: str) -> None:
     if "name" not in data and source.endswith((".yaml", ".yml")):
         data["name"] = Path(source).stem
@@ -626,6 +673,16 @@ def _turbine_checks(t: Turbine, data: Any, prefix: tuple[Any, ...], fb: str) -> 
     def at(*loc: Any) -> tuple[str, str]:
         return _where(data, loc, fb), _dotted(prefix + loc)
 
+    if t.aerodynamics.cp_model != "wtftc":  # a Cp file: read it now, so a bad one is this key's error
+        from wtftc.turbine.aero import load_surface
+
+        try:
+            load_surface(t.aerodynamics)
+        except Exception as exc:  # noqa: BLE001 - any failure to read the user's file is reported here
+            w, k = at("aerodynamics", "cp_model")
+            msg = str(exc) if str(exc) else type(exc).__name__
+            out.append(f"{w}: {k}: cannot use this Cp surface file ({msg}; expected 'wtftc' or a "
+                       "Cp_Ct_Cq text file path)")
     p = t.pitch
     if p.rate_limit_deg_s < 1.0:
         w, k = at("pitch", "rate_limit_deg_s")
@@ -770,6 +827,7 @@ def _build_turbine(data: LineDict, *, prefix: tuple[Any, ...] = ()) -> tuple[Tur
     t, p2 = _validate(Turbine, merged, prefix=prefix, fallback=data.source)
     problems += p2
     if t is not None:
+        problems += _name_checks(t, merged, data.source, prefix)
         problems += _turbine_checks(t, merged, prefix, data.source)
     return t, problems
 
@@ -780,6 +838,7 @@ def _build_scenario(data: LineDict) -> tuple[Scenario | None, list[str]]:
     s, p2 = _validate(Scenario, merged, fallback=data.source)
     problems += p2
     if s is not None:
+        problems += _name_checks(s, merged, data.source)
         problems += _scenario_checks(s, merged, (), data.source)
     return s, problems
 
@@ -798,6 +857,7 @@ def _build_controller(data: LineDict) -> tuple[Any, list[str]]:
     model = _CONTROLLER_TYPES[typ]
     c, problems = _validate(model, data, fallback=data.source)
     if c is not None:
+        problems += _name_checks(c, data, data.source)
         problems += _controller_checks(c, data, (), data.source)
     return c, problems
 
@@ -808,6 +868,7 @@ def _build_study(data: LineDict) -> tuple[Study | None, list[str]]:
     spec, problems = _validate(StudySpec, data, fallback=src)
     if spec is None:
         return None, problems
+    problems += _name_checks(spec, data, src)
 
     # turbine: a name or {preset: NAME, overrides}
     turbine: Turbine | None = None

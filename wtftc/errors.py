@@ -8,13 +8,30 @@ expected ...)``.
 
 from __future__ import annotations
 
-__all__ = ["WtftcError", "ConfigError", "NotYetImplemented"]
+__all__ = ["WtftcError", "UsageError", "ConfigError", "NotYetImplemented", "Interrupted"]
 
 
 class WtftcError(Exception):
     """Base of the errors wtftc expects and reports without a traceback."""
 
     exit_code: int = 1
+
+
+class UsageError(WtftcError):
+    """A mistake of the user that is not in a config file: a bad file given to a
+    command (a corrupt controller, random bytes in ``metrics.csv``), a folder
+    that another sweep holds, a request that cannot fit. Exit code 2."""
+
+    exit_code = 2
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM/SIGHUP, delivered like Ctrl-C (``KeyboardInterrupt``) so that every
+    ``finally`` runs; :attr:`signum` is the signal number."""
+
+    def __init__(self, signum: int):
+        self.signum = int(signum)
+        super().__init__(f"signal {signum}")
 
 
 class ConfigError(WtftcError, ValueError):

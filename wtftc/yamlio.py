@@ -149,12 +149,18 @@ def loads_yaml(text: str, source: str = "<string>") -> LineDict:
         Syntax error, duplicate or non-string keys, empty document, or a top
         level that is not a mapping.
     """
-    loader = ConfigLoader(text, source=source)
     try:
+        loader = ConfigLoader(text, source=source)
         try:
             data = loader.get_single_data()
         finally:
             loader.dispose()
+    except yaml.reader.ReaderError as exc:  # a character YAML does not allow (control codes ...)
+        line = text.count("\n", 0, max(0, int(exc.position))) + 1
+        raise ConfigError([f"{source}:{line}: not YAML text: {exc.reason} {exc.character!r} "
+                           f"at character {exc.position} (expected printable text)"]) from None
+    except RecursionError:
+        raise ConfigError([f"{source}:1: YAML nested too deeply (expected a config of a few levels)"]) from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else 1
@@ -165,7 +171,7 @@ def loads_yaml(text: str, source: str = "<string>") -> LineDict:
         if "found character '\\t'" in what:
             what += " (YAML indentation must use spaces, not tabs)"
         raise ConfigError([f"{source}:{line}: YAML syntax error: {what}"]) from None
-    except yaml.YAMLError as exc:  # pragma: no cover - unmarked reader errors
+    except yaml.YAMLError as exc:  # other unmarked errors
         raise ConfigError([f"{source}:1: YAML error: {exc}"]) from None
     if loader.problems:
         raise ConfigError(loader.problems)

@@ -12,13 +12,13 @@ __all__ = ["synthesize_targets", "verify_lines", "default_turbine"]
 
 
 def default_turbine():
-    """The turbine of the default study (table1), else the sloth2010 preset."""
-    from wtftc.config import load_study, load_turbine
+    """The turbine of the default study (table1).
 
-    try:
-        return load_study("table1").turbine
-    except Exception:  # noqa: BLE001 - fall back to the preset
-        return load_turbine("sloth2010")
+    A broken ``table1`` (say, one in ``$WTFTC_CONFIG_DIR``) is a ConfigError naming the
+    file, never a silent fall-back to another turbine."""
+    from wtftc.config import load_study
+
+    return load_study("table1").turbine
 
 
 def _report_lines(report: dict) -> list[str]:
