@@ -34,7 +34,7 @@ def test_simulate_nominal7_reference_60s_writes_the_files(tmp_path):
     assert row.ise_omega_g > 0 and row.ise_beta_dot > 0
     assert row.pitch_rate_source == "true_pitch"
     assert abs(row.mean_power - 4.8e6) < 0.05 * 4.8e6
-    assert "nominal7__reference__s000" in r.stdout and "int e^2" in r.stdout  # the printed table
+    assert "nominal7-60s__reference__s000" in r.stdout and "int e^2" in r.stdout  # the printed table
     h5 = out / "cases" / f"{row.case_id}.h5"
     with h5py.File(h5, "r") as f:
         assert f["omega_g"].attrs["unit"] == "rad/s"

@@ -18,15 +18,15 @@ body with the lazy import and the call; keep the signature.
 import enum
 import functools
 import os
+import signal
 import sys
 import warnings
 from pathlib import Path
 from typing import Annotated
 
-import click
 import typer
 
-from wtftc.errors import ConfigError, NotYetImplemented, WtftcError
+from wtftc.errors import ConfigError, Interrupted, NotYetImplemented, UsageError, WtftcError
 
 # cvxpy warns "Solution may be inaccurate" for status optimal_inaccurate; the CLI shows
 # that status as data in the synthesis/verify tables, so the line-numbered warning is noise.
@@ -81,29 +81,71 @@ def _err(line: str) -> None:
     typer.echo(line, err=True)
 
 
+def _passthrough() -> tuple[type[BaseException], ...]:
+    """The exceptions that carry an exit of the CLI framework itself (``typer.Exit``,
+    ``Abort``, usage errors): typer >= 0.29 bundles its own click, so its classes are
+    not click's; both sets are passed through when click is installed too."""
+    out: list[type[BaseException]] = [typer.Exit, typer.Abort]
+    for mod in ("typer._click.exceptions", "click.exceptions"):
+        try:
+            m = __import__(mod, fromlist=["Exit"])
+        except ImportError:
+            continue
+        out += [getattr(m, n) for n in ("Exit", "Abort", "ClickException") if hasattr(m, n)]
+    return tuple(dict.fromkeys(out))
+
+
+_PASSTHROUGH = _passthrough()
+
+#: Signals a batch system or ``timeout``/``kill`` sends; each behaves like Ctrl-C.
+_TERM_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+def _on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
+    raise Interrupted(signum)
+
+
+def _install_signal_handlers() -> None:
+    """SIGTERM/SIGHUP raise :class:`~wtftc.errors.Interrupted` (a KeyboardInterrupt) in the
+    main thread, so the sweep stores its finished cases and stops its workers as on Ctrl-C."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for sig in _TERM_SIGNALS:
+        try:
+            signal.signal(sig, _on_signal)
+        except (OSError, ValueError):  # pragma: no cover - e.g. not allowed here
+            pass
+
+
 def _handled(fn):
     """Run a command body; turn expected errors into one-line messages."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        _install_signal_handlers()
         try:
             return fn(*args, **kwargs)
-        except (click.exceptions.Exit, click.exceptions.ClickException, click.exceptions.Abort):
+        except _PASSTHROUGH:
             raise
         except Exception as exc:  # noqa: BLE001 - the one place that reports errors
             if os.environ.get("WTFTC_DEBUG"):
                 raise
             code = _report(exc)
             raise typer.Exit(code) from None
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             # Everything finished is already on disk (atomic per-case files, metrics.csv).
             # Exit at once: CPython's atexit hook joins the process pool's manager thread
             # without a timeout, and after the workers are killed that join can hang
             # (seen once in CI under load: the process outlived SIGINT by > 120 s).
-            _err("wtftc: interrupted; finished cases are saved, re-run the same command to resume")
+            signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+            what = signal.Signals(signum).name if signum != signal.SIGINT else "interrupted"
+            _err(f"wtftc: {what if what == 'interrupted' else 'stopped by ' + what}; finished cases "
+                 "are saved, re-run the same command to resume")
             sys.stdout.flush()
             sys.stderr.flush()
-            os._exit(130)
+            os._exit(128 + int(signum))
 
     return wrapper
 
@@ -115,6 +157,9 @@ def _report(exc: Exception) -> int:
             _err(line)
         n = len(exc.problems)
         _err(f"wtftc: {n} configuration problem{'s' if n != 1 else ''}")
+        return 2
+    if _is_user_file_error(exc):
+        _err(f"wtftc: {exc}")
         return 2
     if isinstance(exc, NotYetImplemented):
         _err(str(exc))
@@ -148,6 +193,17 @@ def _report(exc: Exception) -> int:
         "(set WTFTC_DEBUG=1 for the traceback, and please report it)"
     )
     return 1
+
+
+def _is_user_file_error(exc: Exception) -> bool:
+    """A bad file or value the user gave, raised below the config layer (exit 2)."""
+    if isinstance(exc, UsageError):
+        return True
+    try:
+        from wtftc.turbine.aero import SurfaceError
+    except ImportError:  # pragma: no cover
+        return False
+    return isinstance(exc, SurfaceError)
 
 
 def _split(values: list[str] | None) -> list[str] | None:
@@ -309,22 +365,32 @@ def simulate(
     and no --study or --out, results go to results/simulate. Finished cases are kept:
     re-running skips them (and re-runs stale or corrupt ones).
     """
-    from wtftc.sim.executors import make_executor
-    from wtftc.sim.sweep import plan_from_config, run_sweep
+    from wtftc.sim.executors import capped_jobs, make_executor
+    from wtftc.sim.sweep import check_resources, plan_from_config, run_sweep
 
+    if executor == Executor.dask and not scheduler:
+        raise ConfigError(["--scheduler: --executor dask needs a scheduler address (tcp://HOST:PORT)"])
     plan = plan_from_config(
         study=study, scenarios=_split(scenario), controllers=_split(controller),
         duration=duration, seeds=seeds, out=out,
     )
-    if executor == Executor.dask and not scheduler:
-        raise ConfigError(["--scheduler: --executor dask needs a scheduler address (tcp://HOST:PORT)"])
-    ex = make_executor(executor.value, jobs=jobs, scheduler=scheduler)
+    n_jobs = jobs
+    if executor == Executor.local:
+        n_jobs, why = capped_jobs(jobs, len(plan.cases))
+        if why:
+            _err(f"wtftc: {why}")
+    check_resources(plan, n_jobs or 1)  # before any worker starts
+    if executor == Executor.dask:
+        _err(f"wtftc: connecting to the Dask scheduler {scheduler} (up to 30 s)")
+    ex = make_executor(executor.value, jobs=n_jobs, scheduler=scheduler)
     _err(f"wtftc: {len(plan.cases)} case(s) -> {plan.out_dir} ({ex.name}, {ex.jobs} worker(s))")
     try:
         with _SweepProgressView(len(plan.cases)) as view:
             summary = run_sweep(plan, ex, progress=view.update)
-    finally:
-        ex.close()
+    except BaseException:
+        getattr(ex, "abort", ex.close)()  # an interrupt never waits for the cases in flight
+        raise
+    ex.close()
     _print_metrics_table(summary.rows)
     typer.echo(
         f"{summary.ran} run, {summary.skipped} already done, {summary.diverged} diverged, "
@@ -412,12 +478,16 @@ def _print_metrics_table(rows: list[dict]) -> None:
 @_handled
 def table(
     study: Annotated[str, typer.Option(help="Study name or YAML path.")] = "table1",
+    partial: Annotated[
+        bool, typer.Option(help="Build the table even if some cases of the study are not finished.")
+    ] = False,
 ) -> None:
     """Rebuild the study's normalised table (paper Table I) from stored results; print it.
 
     Writes table1.md and table1.csv into the study's results folder. STUDY may also be
     a results folder holding a metrics.csv. A study with diagnosis errors (``diagnosis``)
     writes diagnosis_table.md and diagnosis_table.csv instead (one row per scenario).
+    A study with unfinished or failed cases is refused (exit 2) unless --partial is given.
     """
     from wtftc.diagnosis_report import (
         build_diagnosis_table,
@@ -427,6 +497,7 @@ def table(
     from wtftc.report import build_table1, load_metrics, study_location, write_table1
 
     loc = study_location(study)
+    _check_complete(loc.path, study, partial)
     labels = diagnosis_labels(study)
     if labels is not None:  # a study with diagnosis errors gets one row per scenario (issue 7)
         dtab = build_diagnosis_table(load_metrics(loc.path), labels, normalize=loc.normalize)
@@ -438,6 +509,32 @@ def table(
     md, csv = write_table1(tab, loc.path)
     typer.echo(tab.markdown(), nl=False)
     _err(f"wtftc: wrote {md} and {csv}")
+
+
+def _check_complete(folder: Path, study: str, partial: bool) -> None:
+    """Refuse (exit 2) the table of an incomplete study unless ``partial``; repair a
+    ``metrics.csv`` that does not equal the folder's finished cases (with a message)."""
+    from wtftc.sim.sweep import folder_status, rewrite_metrics_csv
+
+    if not (Path(folder) / "cases").is_dir():
+        return  # a bare metrics.csv (no case records): nothing to check against
+    st = folder_status(folder)
+    if not st.csv_in_sync:
+        path = rewrite_metrics_csv(folder, st.planned)
+        _err(f"wtftc: {path} did not equal the {len(st.finished)} finished case(s) of the folder; rebuilt it")
+    if st.complete:
+        return
+    n = len(st.planned)
+    what = []
+    if st.missing:
+        what.append(f"{len(st.missing)} of {n} case(s) not finished (e.g. {', '.join(st.missing[:3])})")
+    if st.failed:
+        what.append(f"{len(st.failed)} failed (e.g. {', '.join(st.failed[:3])})")
+    msg = f"{folder}: study incomplete: {'; '.join(what)}"
+    if not partial:
+        raise UsageError(f"{msg}; run `wtftc simulate --study {study}` to finish it, or "
+                         "`wtftc table --partial` for a table of the finished cases")
+    _err(f"wtftc: warning: {msg}; a PARTIAL table follows")
 
 
 PLOT_KINDS = ("cp", "fig5", "sweep", "timeseries")

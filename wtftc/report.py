@@ -73,10 +73,27 @@ def controller_role(name: str, controller_type: str | None = None) -> str | None
 
 def load_metrics(study_dir: Path) -> pd.DataFrame:
     """``metrics.csv`` of a study folder."""
+    from wtftc.errors import UsageError
+
     path = Path(study_dir) / "metrics.csv"
     if not path.exists():
         raise FileNotFoundError(2, "no results (run wtftc simulate first)", str(path))
-    return pd.read_csv(path, dtype={"seed": str, "root_entropy": str, "reason": str})
+    try:
+        df = pd.read_csv(path, dtype={"seed": str, "root_entropy": str, "reason": str})
+    except (ValueError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise UsageError(f"{path}:1: not a metrics table written by wtftc ({type(exc).__name__}: "
+                         f"{str(exc)[:120]}); delete it and re-run `wtftc simulate` (it is rebuilt "
+                         "from the case files)") from None
+    need = ("case_id", "scenario", "controller", "status")
+    missing = [c for c in need if c not in df.columns]
+    if missing:
+        raise UsageError(f"{path}:1: not a metrics table written by wtftc (missing column(s) "
+                         f"{', '.join(missing)}); delete it and re-run `wtftc simulate`")
+    for c in ("air_content_pct", "ise_omega_g", "ise_beta_dot"):
+        if c in df.columns and len(df) and not pd.api.types.is_numeric_dtype(df[c]):
+            raise UsageError(f"{path}: column {c}: not numeric (got e.g. {df[c].iloc[0]!r}); delete it "
+                             "and re-run `wtftc simulate`")
+    return df
 
 
 def _ci95(x: np.ndarray) -> float:

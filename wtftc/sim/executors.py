@@ -39,6 +39,7 @@ __all__ = [
     "make_executor",
     "warm_cases",
     "default_jobs",
+    "capped_jobs",
 ]
 
 #: Environment variables that pin BLAS / OpenMP / numba threads to 1 in workers.
@@ -89,8 +90,51 @@ def _warm(cases: list[Case]) -> int:
     return os.getpid()
 
 
-def _worker_init(cases: list[Case]) -> None:
+#: How often a worker checks that its parent is alive [s].
+PARENT_POLL_S = 0.5
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Make this worker exit when ``parent`` dies, however it dies (SIGKILL included).
+
+    Two guards: ``PR_SET_PDEATHSIG`` (Linux; SIGKILL to this process when the
+    parent thread that forked it exits) and a daemon thread that polls
+    ``os.getppid()`` every :data:`PARENT_POLL_S` s and calls ``os._exit`` when it
+    changes (the process was re-parented), which also works while the main
+    thread is blocked writing a result into a pipe nobody reads.
+    """
+    import threading
+
+    if os.getppid() != parent:  # the parent is already gone
+        os._exit(1)
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        if os.getppid() != parent:  # race: the parent died before prctl
+            os._exit(1)
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+
+    def watch() -> None:
+        import time
+
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="wtftc-parent-watch", daemon=True).start()
+
+
+def _worker_init(cases: list[Case], parent: int | None = None) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # SIGTERM (from the parent's shutdown, a batch system): exit at once, no traceback
+    signal.signal(signal.SIGTERM, lambda *_: os._exit(143))
+    if parent is not None:
+        _exit_with_parent(parent)
     _pin_threads()
     _warm(cases)
 
@@ -165,7 +209,7 @@ class LocalPoolExecutor:
                 max_workers=self.jobs,
                 mp_context=mp.get_context("spawn"),
                 initializer=_worker_init,
-                initargs=(self._warm,),
+                initargs=(self._warm, os.getpid()),
             )
             # start every worker now, so all warm up in parallel
             for f in [pool.submit(os.getpid) for _ in range(self.jobs)]:
@@ -244,6 +288,10 @@ class LocalPoolExecutor:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
 
+    def abort(self) -> None:
+        """Kill the workers now (after an interrupt: never wait for the cases in flight)."""
+        self._kill_pool()
+
 
 class DaskExecutor:
     """Run the cases on a Dask ``distributed`` cluster.
@@ -272,7 +320,17 @@ class DaskExecutor:
                 from wtftc.errors import ConfigError
 
                 raise ConfigError(["--scheduler: the Dask executor needs a scheduler address (tcp://HOST:PORT)"])
-            self._client, self._own = Client(scheduler, timeout="30s"), True
+            import re
+
+            from wtftc.errors import ConfigError, UsageError
+
+            if not isinstance(scheduler, str) or not re.match(r"^[a-z][a-z0-9+]*://[^\s/:]+:\d{1,5}$", scheduler):
+                raise ConfigError([f"--scheduler: not a scheduler address (got {scheduler!r}; "
+                                   "expected tcp://HOST:PORT)"])
+            try:
+                self._client, self._own = Client(scheduler, timeout="30s"), True
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise UsageError(f"--scheduler: cannot connect to {scheduler} ({exc})") from None
         self.jobs = sum(self._client.nthreads().values()) or 1
 
     def run(self, cases: list[Case]) -> Iterator[CaseOutcome]:
@@ -300,8 +358,26 @@ class DaskExecutor:
             self._client.close()
 
 
+def capped_jobs(requested: int | None, n_cases: int) -> tuple[int, str | None]:
+    """Worker count for ``n_cases`` cases: ``requested`` (default: the CPUs), at most the
+    number of cases and the CPUs this process may use. Returns (jobs, why capped or None)."""
+    cpus = default_jobs()
+    want = cpus if requested is None else int(requested)
+    n = max(1, min(want, max(1, int(n_cases)), cpus))
+    if requested is not None and n < want:
+        limits = []
+        if n == max(1, int(n_cases)):
+            limits.append(f"{n_cases} case(s) to run")
+        if n == cpus:
+            limits.append(f"{cpus} CPU(s) available")
+        return n, f"-j {want} capped to {n} ({' and '.join(limits)})"
+    return n, None
+
+
 def make_executor(kind: str = "local", *, jobs: int | None = None, scheduler=None):
-    """Executor by name: ``local`` (``jobs`` workers; 1 means in-process) or ``dask``."""
+    """Executor by name: ``local`` (``jobs`` workers; 1 means in-process) or ``dask``.
+
+    The caller caps ``jobs`` (:func:`capped_jobs`)."""
     if kind == "dask":
         return DaskExecutor(scheduler)
     if kind != "local":

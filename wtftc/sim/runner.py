@@ -117,9 +117,15 @@ def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_.+" else "-" for c in name)
 
 
-def case_id_for(scenario: str, controller: str, seed_index: int) -> str:
-    """File-system safe identity of a case: ``<scenario>__<controller>__s<k>``."""
-    return f"{_safe(scenario)}__{_safe(controller)}__s{seed_index:03d}"
+def case_id_for(scenario: str, controller: str, seed_index: int, duration: float | None = None) -> str:
+    """File-system safe identity of a case: ``<scenario>__<controller>__s<k>``.
+
+    ``duration`` [s]: given when the run's duration differs from the scenario's
+    own, so that (say) a 10 s and a 600 s run of one scenario are two cases
+    (``<scenario>-10s__<controller>__s<k>``), never one overwriting the other.
+    """
+    tag = "" if duration is None else f"-{float(duration):.6g}s"
+    return f"{_safe(scenario + tag)}__{_safe(controller)}__s{seed_index:03d}"
 
 
 def _sha(obj: Any) -> str:
@@ -251,7 +257,8 @@ def make_case(
     ch = config_hash(turbine, scenario, controller_cfg, spec, seed=seed, duration=duration, decimation=decimation)
     cdump = controller_cfg.model_dump(mode="json") if hasattr(controller_cfg, "model_dump") else {}
     return Case(
-        case_id=case_id_for(sname, spec.name, seed_index),
+        case_id=case_id_for(sname, spec.name, seed_index,
+                            None if float(duration) == float(scenario.duration) else duration),
         study=study,
         scenario_name=sname,
         controller_name=spec.name,
@@ -429,6 +436,7 @@ def store_outcome(outcome: CaseOutcome, cases_dir: Path) -> Path:
         "h5_sha256": digest,
         "row": _jsonable(outcome.row),
     }
+    record["record_sha256"] = _record_digest(record)
     rec_path = cases_dir / f"{outcome.case_id}.done.json"
     _atomic_write(rec_path, json.dumps(record, indent=1, sort_keys=True).encode())
     return rec_path
@@ -458,13 +466,52 @@ def _unjson(row: dict) -> dict:
     return out
 
 
+def _record_digest(record: dict) -> str:
+    """SHA-256 of a completion record's content (every field but ``record_sha256``)."""
+    body = {k: v for k, v in record.items() if k != "record_sha256"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, allow_nan=True).encode()).hexdigest()
+
+
+#: Row fields that a case's HDF5 must carry as root attributes with the same value.
+_CHECKED_FIELDS = ("case_id", "status", "seed", "config_hash", *METRIC_COLUMNS)
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, (float, int, np.floating, np.integer)) and isinstance(b, (float, int, np.floating, np.integer)):
+        fa, fb = float(a), float(b)
+        return fa == fb or (math.isnan(fa) and math.isnan(fb))
+    return str(a) == str(b)
+
+
+def _row_matches_h5(row: dict, data: bytes) -> str | None:
+    """None if the HDF5 ``data`` carries ``row``'s identity and metrics, else what differs."""
+    import h5py
+
+    try:
+        with h5py.File(io.BytesIO(data), "r") as f:
+            attrs = dict(f.attrs)
+    except Exception as exc:  # noqa: BLE001 - damaged file
+        return f"unreadable series ({type(exc).__name__})"
+    for k in _CHECKED_FIELDS:
+        want = row.get(k)
+        if want is None or (isinstance(want, float) and math.isnan(want)):
+            continue
+        got = attrs.get(k)
+        if got is None or not _same(got, want):
+            return f"record and series disagree on {k}"
+    return None
+
+
 def load_completed(cases_dir: Path, case_id: str, expected_hash: str | None = None) -> tuple[dict | None, str]:
     """The stored row of a finished case, or ``(None, why)`` if it must be re-run.
 
-    Checks, in order: the completion record exists and parses; its config hash
-    equals ``expected_hash`` (else *stale*); the HDF5 exists and its SHA-256
-    equals the recorded one (else *corrupt*). Failed cases (no HDF5) are
-    returned as they are; the sweep decides whether to retry them.
+    Checks, in order: the completion record exists and parses, carries its own
+    checksum (``record_sha256``) and names this case (else *corrupt record*);
+    its config hash equals ``expected_hash`` (else *stale*); the HDF5 exists
+    and its SHA-256 equals the recorded one (else *corrupt series*); the
+    HDF5's root attributes carry the record's identity and metrics (else
+    *record mismatch*). Failed cases (no HDF5) are returned as they are; the
+    sweep decides whether to retry them.
     """
     cases_dir = Path(cases_dir)
     rec_path = cases_dir / f"{case_id}.done.json"
@@ -473,18 +520,27 @@ def load_completed(cases_dir: Path, case_id: str, expected_hash: str | None = No
     try:
         rec = json.loads(rec_path.read_text())
         row = _unjson(rec["row"])
-    except (OSError, ValueError, KeyError, TypeError):
+        ok = (isinstance(rec, dict) and rec.get("record_sha256") == _record_digest(rec)
+              and rec.get("case_id") == case_id and row.get("case_id") == case_id
+              and rec.get("config_hash") == row.get("config_hash"))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None, "corrupt record"
+    if not ok:
         return None, "corrupt record"
     if expected_hash is not None and rec.get("config_hash") != expected_hash:
         return None, "stale"
     if rec.get("h5_sha256"):
         h5_path = cases_dir / f"{case_id}.h5"
         try:
-            digest = hashlib.sha256(h5_path.read_bytes()).hexdigest()
+            data = h5_path.read_bytes()
         except OSError:
             return None, "missing series"
-        if digest != rec["h5_sha256"]:
+        if hashlib.sha256(data).hexdigest() != rec["h5_sha256"]:
             return None, "corrupt series"
+        if _row_matches_h5(row, data) is not None:
+            return None, "record mismatch"
+    elif row.get("status") != "failed":
+        return None, "missing series"
     return row, "ok"
 
 

@@ -13,10 +13,20 @@ computed. :func:`run_sweep` then
 2. runs the rest on an executor (:mod:`wtftc.sim.executors`), storing each
    finished case atomically as it arrives (so an interrupted sweep loses at
    most the cases in flight);
-3. writes ``metrics.csv`` (one row per case, in plan order, so the file does
-   not depend on the executor or the completion order) and
-   ``resolved_config.yaml`` (every config resolved, the root entropy, the
-   versions).
+3. keeps ``metrics.csv`` equal to the finished cases of the folder: it is
+   rewritten (atomically) at the start, after every stored case and at the
+   end, with one row per finished case -- this plan's in plan order, then
+   any other finished case of the folder (an earlier ad-hoc run) by case id
+   -- so a kill at any moment leaves it true;
+4. merges ``resolved_config.yaml`` (every config resolved, the root entropy,
+   the versions, one entry per case) by case: a later run of the same study
+   adds its cases, a run of *another* study into the same folder is refused.
+
+One folder, one sweep: ``<out>/.wtftc-sweep.lock`` is held (``flock``, freed
+by the kernel when the holder dies, even by SIGKILL) for the whole run; a
+second sweep into the folder is refused with the holder's PID. A sweep whose
+cases cannot fit in memory is refused before it starts
+(:func:`check_resources`).
 
 Progress goes to an optional callback (:class:`SweepProgress`); the library
 never prints.
@@ -25,8 +35,10 @@ never prints.
 from __future__ import annotations
 
 import math
+import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +50,7 @@ from wtftc.sim.runner import (
     ROW_COLUMNS,
     Case,
     _atomic_write,
+    _unjson,
     load_completed,
     make_case,
     store_outcome,
@@ -51,7 +64,17 @@ __all__ = [
     "plan_from_config",
     "run_sweep",
     "write_metrics_csv",
+    "folder_lock",
+    "check_resources",
+    "estimate_case_bytes",
+    "finished_rows",
+    "folder_status",
+    "MAX_DURATION_S",
 ]
+
+#: Longest simulated time of one case [s] (the same bound as a study's ``duration``).
+MAX_DURATION_S = 1e6
+LOCK_NAME = ".wtftc-sweep.lock"
 
 
 @dataclass
@@ -216,17 +239,14 @@ def write_metrics_csv(rows: list[dict], path: Path) -> Path:
     return Path(path)
 
 
-def write_resolved_config(plan: SweepPlan) -> Path:
-    """``resolved_config.yaml``: every config resolved, the root entropy, versions."""
-    import yaml
-
+def _resolved_doc(plan: SweepPlan) -> dict:
     from wtftc import __version__
     from wtftc._jit import source_hash
 
     def dump(obj):
         return obj.model_dump(mode="json") if hasattr(obj, "model_dump") else obj
 
-    doc = {
+    return {
         "study": plan.study,
         "root_entropy": str(plan.root_entropy),
         "seeds": plan.seeds,
@@ -239,12 +259,239 @@ def write_resolved_config(plan: SweepPlan) -> Path:
         "scenarios": {k: dump(v) for k, v in plan.scenarios.items()},
         "controllers": {k: dump(v) for k, v in plan.controllers.items()},
         "cases": [
-            {"case_id": c.case_id, "seed": str(c.seed), "config_hash": c.config_hash} for c in plan.cases
+            {"case_id": c.case_id, "scenario": c.scenario_name, "controller": c.controller_name,
+             "seed_index": c.seed_index, "duration_s": c.duration, "seed": str(c.seed),
+             "config_hash": c.config_hash}
+            for c in plan.cases
         ],
     }
+
+
+def read_resolved_config(folder: Path) -> dict | None:
+    """The folder's ``resolved_config.yaml``, or None when there is none.
+
+    Raises
+    ------
+    UsageError
+        The file exists but is not a mapping written by wtftc.
+    """
+    import yaml
+
+    from wtftc.errors import UsageError
+
+    path = Path(folder) / "resolved_config.yaml"
+    if not path.exists():
+        return None
+    try:
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
+        raise UsageError(f"{path}: not readable as a results description ({type(exc).__name__}); "
+                         "move it away or use another --out") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("cases", []), list) or "study" not in doc:
+        raise UsageError(f"{path}:1: not a wtftc resolved_config.yaml (expected keys study, cases, ...); "
+                         "move it away or use another --out")
+    return doc
+
+
+def write_resolved_config(plan: SweepPlan) -> Path:
+    """``resolved_config.yaml``: every config resolved, the root entropy, versions, the cases.
+
+    Merged by case with the folder's existing file: the cases of earlier runs of
+    the same study stay (an ad-hoc ``results/simulate`` keeps every run's
+    cases); this plan's entries replace those of the same case id.
+
+    Raises
+    ------
+    UsageError
+        The folder holds the results of another study (never rewritten).
+    """
+    import yaml
+
+    from wtftc.errors import UsageError
+
     path = plan.out_dir / "resolved_config.yaml"
+    doc = _resolved_doc(plan)
+    old = read_resolved_config(plan.out_dir)
+    if old is not None:
+        if str(old.get("study")) != plan.study:
+            raise UsageError(
+                f"{plan.out_dir}: holds the results of study '{old.get('study')}' (resolved_config.yaml), "
+                f"this run is '{plan.study}'; use another --out (nothing was changed)"
+            )
+        mine = {c["case_id"] for c in doc["cases"]}
+        kept = [c for c in old.get("cases") or [] if isinstance(c, dict) and c.get("case_id") not in mine]
+        doc["cases"] = kept + doc["cases"]
+        for key in ("scenarios", "controllers"):
+            merged = dict(old.get(key) or {})
+            merged.update(doc[key])
+            doc[key] = merged
     _atomic_write(path, yaml.safe_dump(doc, sort_keys=False).encode())
     return path
+
+
+@contextmanager
+def folder_lock(folder: Path) -> Iterator[Path]:
+    """Hold ``<folder>/.wtftc-sweep.lock`` (one sweep per folder).
+
+    The lock is an ``flock`` on the file, so the kernel releases it when the
+    holder exits in any way (SIGKILL included): it never goes stale. The file
+    holds the holder's PID and command line for the message.
+
+    Raises
+    ------
+    UsageError
+        Another process holds the folder (its PID named).
+    """
+    import fcntl
+    import sys
+
+    from wtftc.errors import UsageError
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_NAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            try:
+                holder = os.pread(fd, 4096, 0).decode(errors="replace").strip() or "unknown"
+            except OSError:
+                holder = "unknown"
+            raise UsageError(
+                f"{folder}: another sweep is writing into this folder (holder: pid {holder}); "
+                "wait for it to finish, or use another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()} ({' '.join(sys.argv)[:200]})\n".encode(), 0)
+        try:
+            yield path
+        finally:
+            try:
+                os.ftruncate(fd, 0)
+            except OSError:
+                pass
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
+
+
+def estimate_case_bytes(duration: float, sample_time: float, decimation: int) -> float:
+    """Peak memory of one case [bytes], from its duration [s], sample time [s] and decimation [-].
+
+    Measured (tracemalloc, nominal7, reference controller): about 85 bytes per
+    control sample at full rate (wind, noise, fault timeline) plus 210 per
+    stored sample (the outputs, the result, the HDF5 bytes), on top of ~6 MB;
+    a factor 1.5 covers the controllers with more state.
+    """
+    n = float(duration) / float(sample_time)
+    return 1.5 * (n * (85.0 + 210.0 / max(1, int(decimation)))) + 6e6
+
+
+def available_memory() -> float:
+    """Memory this machine can give [bytes]: MemAvailable (Linux), else the physical size."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:  # pragma: no cover - not Linux
+        pass
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover
+        return math.inf
+
+
+def check_resources(plan: SweepPlan, workers: int = 1, *, memory: float | None = None) -> None:
+    """Refuse up front a sweep whose cases cannot fit in memory.
+
+    ``workers`` cases run at once; each needs :func:`estimate_case_bytes`.
+
+    Raises
+    ------
+    ConfigError
+        ``duration: ...`` with the estimate and the longest duration that fits.
+    """
+    from wtftc.errors import ConfigError
+
+    if not plan.cases:
+        return
+    mem = available_memory() if memory is None else float(memory)
+    ts = plan.turbine.measurement.sample_time
+    worst = max(plan.cases, key=lambda c: c.duration)
+    at_once = max(1, min(int(workers), len(plan.cases)))
+    need = estimate_case_bytes(worst.duration, ts, worst.decimation) * at_once
+    if need > 0.8 * mem:
+        per_s = (estimate_case_bytes(1000.0, ts, worst.decimation) - estimate_case_bytes(0.0, ts, worst.decimation)) / 1000.0
+        fits = max(0.0, (0.8 * mem / at_once - 6e6) / per_s)
+        raise ConfigError([
+            f"duration: case '{worst.case_id}' ({worst.duration:g} s, decimation {worst.decimation}) needs about "
+            f"{need / 2**30:.3g} GiB with {at_once} at once, {mem / 2**30:.3g} GiB available "
+            f"(limit: at most {fits:.4g} s per case at this decimation and worker count; "
+            "use a shorter --duration, fewer -j, or a larger decimation)"
+        ])
+
+
+def finished_rows(cases_dir: Path, skip: set[str] | None = None) -> dict[str, dict]:
+    """Rows of every finished case in ``cases_dir`` (each checked by :func:`load_completed`)."""
+    out: dict[str, dict] = {}
+    cases_dir = Path(cases_dir)
+    if not cases_dir.is_dir():
+        return out
+    for rec in sorted(cases_dir.glob("*.done.json")):
+        cid = rec.name[: -len(".done.json")]
+        if skip and cid in skip:
+            continue
+        row, _ = load_completed(cases_dir, cid)
+        if row is not None:
+            out[cid] = row
+    return out
+
+
+@dataclass(frozen=True)
+class FolderStatus:
+    """What a results folder holds, checked against its records."""
+
+    planned: list[str]  # case ids of resolved_config.yaml (every run into the folder)
+    finished: dict[str, dict]  # case id -> row, every valid completion record
+    missing: list[str]  # planned, no valid record
+    failed: list[str]  # planned, recorded as failed
+    csv_in_sync: bool  # metrics.csv holds exactly the finished rows
+
+    @property
+    def complete(self) -> bool:
+        """Every planned case finished and none failed."""
+        return not self.missing and not self.failed
+
+
+def folder_status(folder: Path) -> FolderStatus:
+    """Compare a folder's plan (``resolved_config.yaml``), records and ``metrics.csv``."""
+    import pandas as pd
+
+    folder = Path(folder)
+    doc = read_resolved_config(folder) or {}
+    planned = [str(c.get("case_id")) for c in doc.get("cases") or [] if isinstance(c, dict)]
+    fin = finished_rows(folder / "cases")
+    missing = [c for c in planned if c not in fin]
+    failed = [c for c in planned if c in fin and fin[c].get("status") == "failed"]
+    in_sync = False
+    csv = folder / "metrics.csv"
+    if csv.exists():
+        try:
+            df = pd.read_csv(csv, dtype=str, keep_default_na=False)
+            in_sync = "case_id" in df.columns and sorted(df.case_id) == sorted(fin)
+        except Exception:  # noqa: BLE001 - unreadable: not in sync
+            in_sync = False
+    return FolderStatus(planned, fin, missing, failed, in_sync)
+
+
+def rewrite_metrics_csv(folder: Path, order: list[str] | None = None) -> Path:
+    """Rebuild ``metrics.csv`` from the folder's finished cases (``order`` first, then by id)."""
+    fin = finished_rows(Path(folder) / "cases")
+    ids = [c for c in (order or []) if c in fin] + sorted(c for c in fin if c not in set(order or []))
+    return write_metrics_csv([fin[c] for c in ids], Path(folder) / "metrics.csv")
 
 
 def run_sweep(
@@ -276,6 +523,16 @@ def run_sweep(
     from wtftc.sim.executors import SerialExecutor
 
     ex = executor if executor is not None else SerialExecutor()
+    check_resources(plan, getattr(ex, "jobs", 1))
+    try:
+        with folder_lock(plan.out_dir):
+            return _run_locked(plan, ex, progress=progress, retry_failed=retry_failed)
+    finally:
+        if executor is None:
+            ex.close()
+
+
+def _run_locked(plan: SweepPlan, ex, *, progress, retry_failed: bool) -> SweepSummary:
     t0 = time.perf_counter()
     plan.cases_dir.mkdir(parents=True, exist_ok=True)
     write_resolved_config(plan)
@@ -290,11 +547,23 @@ def run_sweep(
             todo.append(c)
             if why != "missing":
                 reasons[c.case_id] = why if row is None else "failed before"
+    # other finished cases of the folder (earlier runs): kept in metrics.csv; no other
+    # sweep can add any while we hold the folder's lock
+    mine = {c.case_id for c in plan.cases}
+    others = finished_rows(plan.cases_dir, skip=mine)
+    for c in todo:  # a case to re-run is not finished (until it is stored again)
+        rows.pop(c.case_id, None)
     skipped = len(rows)
     counts = {"failed": 0, "diverged": 0}
     for r in rows.values():
         if r.get("status") in counts:
             counts[r["status"]] += 1
+
+    def ordered() -> list[dict]:
+        return [rows[c.case_id] for c in plan.cases if c.case_id in rows] + [others[k] for k in sorted(others)]
+
+    def sync_csv() -> Path:
+        return write_metrics_csv(ordered(), plan.out_dir / "metrics.csv")
 
     def report(case_id=None, status=None, message=None):
         if progress is not None:
@@ -312,32 +581,35 @@ def run_sweep(
                 )
             )
 
+    # a stale metrics.csv (a killed run, a hand edit) is corrected before anything runs
+    csv = sync_csv()
     msg = f"{skipped} of {len(plan.cases)} cases already finished"
     if reasons:
         kinds: dict[str, int] = {}
         for w in reasons.values():
             kinds[w] = kinds.get(w, 0) + 1
         msg += "; re-running " + ", ".join(f"{n} {w}" for w, n in sorted(kinds.items()))
+    if others:
+        msg += f"; the folder also holds {len(others)} finished case(s) of earlier runs (kept)"
     report(message=msg)
     interrupted = False
     try:
         for outcome in ex.run(todo):
             store_outcome(outcome, plan.cases_dir)
-            rows[outcome.case_id] = outcome.row
+            rows[outcome.case_id] = _unjson(outcome.row)
             st = outcome.row.get("status")
             if st in counts:
                 counts[st] += 1
+            sync_csv()
             report(outcome.case_id, st)
     except KeyboardInterrupt:
         interrupted = True
         raise
     finally:
-        ordered = [rows[c.case_id] for c in plan.cases if c.case_id in rows]
-        csv = write_metrics_csv(ordered, plan.out_dir / "metrics.csv")
-        if executor is None:
-            ex.close()
+        csv = sync_csv()
+    mine_rows = [rows[c.case_id] for c in plan.cases if c.case_id in rows]
     return SweepSummary(
-        rows=ordered,
+        rows=mine_rows,
         total=len(plan.cases),
         ran=len(rows) - skipped,
         skipped=skipped,
@@ -355,6 +627,12 @@ def study_root_entropy(root_seed: int | None) -> int:
     if root_seed is not None:
         return int(root_seed)
     return int(np.random.SeedSequence().entropy)
+
+
+def _duplicate(option: str, given: str, key: str) -> str:
+    return (f"{option}: '{given}' is named '{key}', like another {option[2:]} of this run "
+            "(expected each name once; a file's results are stored under its name, so one would "
+            f"silently replace the other: give the file another 'name:')")
 
 
 def plan_from_config(
@@ -386,10 +664,13 @@ def plan_from_config(
 
     st = load_study(study or default_study)
     problems: list[str] = []
-    if duration is not None and not duration > 0:
-        problems.append(f"--duration: must be > 0 s (got {duration:g})")
-    if seeds is not None and seeds < 1:
-        problems.append(f"--seeds: must be >= 1 (got {seeds})")
+    if duration is not None and not (duration > 0 and math.isfinite(duration)):
+        problems.append(f"--duration: must be a finite number > 0 s (got {duration:g})")
+    elif duration is not None and duration > MAX_DURATION_S:
+        problems.append(f"--duration: too long (got {duration:g} s; expected at most {MAX_DURATION_S:g} s, "
+                        "the same limit as a study's duration)")
+    if seeds is not None and not 1 <= seeds <= 10000:
+        problems.append(f"--seeds: out of range (got {seeds}; expected 1..10000, the same limit as a study's seeds)")
     scen: dict[str, Scenario] = {}
     for n in scenarios or list(st.scenarios):
         try:
@@ -397,7 +678,11 @@ def plan_from_config(
         except ConfigError as exc:
             problems.extend(f"--scenario: {p}" for p in exc.problems)
             continue
-        scen[n if n in st.scenarios else obj.name] = obj  # a YAML path is keyed by its name
+        key = n if n in st.scenarios else obj.name  # a YAML path is keyed by its name
+        if key in scen:
+            problems.append(_duplicate("--scenario", n, key))
+            continue
+        scen[key] = obj
     ctrl: dict[str, Any] = {}
     for n in controllers or list(st.controllers):
         try:
@@ -405,7 +690,11 @@ def plan_from_config(
         except ConfigError as exc:
             problems.extend(f"--controller: {p}" for p in exc.problems)
             continue
-        ctrl[n if n in st.controllers else obj.name] = obj
+        key = n if n in st.controllers else obj.name
+        if key in ctrl:
+            problems.append(_duplicate("--controller", n, key))
+            continue
+        ctrl[key] = obj
     if problems:
         raise ConfigError(problems)
     overridden = any(x is not None for x in (scenarios, controllers, duration, seeds))
