@@ -3,13 +3,18 @@
 Entries are content-addressed: ``results/controllers/cache/<key>.h5`` where
 ``key`` is a SHA-256 of the resolved controller config, the turbine and the
 code version (a hash of the sources that shape the result). The stable path
-``results/controllers/<name>.h5`` is an atomic copy of the current entry.
+is an atomic copy of the current entry, keyed by controller and turbine:
+``results/controllers/<name>.h5`` for the paper's turbine (``sloth2010`` as
+shipped), ``results/controllers/<name>@<turbine>.h5`` for any other
+(:func:`turbine_tag`), so a run for another turbine never replaces it.
 The layout is documented in ``docs/cache-format.md``.
 
 - Writes are atomic: a temp file in the same folder, then ``os.replace``.
-- Every file carries ``content_sha256`` over its datasets; a truncated,
-  corrupted or mismatched (other key, other format) file is detected, a
-  :class:`CacheWarning` is issued and the entry is rebuilt.
+- Every file carries ``content_sha256`` over its datasets *and* every
+  attribute (a changed ``trajectory.omega_g_nom`` changes the result, so it
+  is covered); a truncated, corrupted or mismatched (other key, other
+  format) entry is detected, a :class:`CacheWarning` says why and the entry
+  is rebuilt; a damaged stable file is repaired from a valid entry.
 - A :class:`filelock.FileLock` per controller name makes concurrent
   ``synthesize`` runs wait for each other: the second one finds the entry the
   first one wrote and does not solve again.
@@ -32,6 +37,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from wtftc.errors import UsageError
+
 __all__ = [
     "FORMAT_VERSION",
     "CacheWarning",
@@ -45,9 +52,14 @@ __all__ = [
     "check_file",
     "ensure_controller",
     "stable_path",
+    "turbine_tag",
+    "DEFAULT_TURBINE",
 ]
 
-FORMAT_VERSION = 1
+#: The turbine whose controllers keep the plain stable name ``<name>.h5``.
+DEFAULT_TURBINE = "sloth2010"
+
+FORMAT_VERSION = 2  # 2: content_sha256 covers the attributes too
 _SOURCES = ("lpv", "turbine", "params.py", "cache.py", "data")
 
 
@@ -55,8 +67,11 @@ class CacheWarning(UserWarning):
     """A cache file was unusable and will be rebuilt."""
 
 
-class CacheError(Exception):
-    """A cache file cannot be read (truncated, corrupt, wrong format)."""
+class CacheError(UsageError):
+    """A cache file cannot be read (truncated, corrupt, wrong format, foreign).
+
+    A :class:`wtftc.errors.UsageError`: given to ``wtftc verify`` it is the user's
+    file that is wrong (exit 2, the file named), not wtftc."""
 
 
 # --------------------------------------------------------------------------- keys
@@ -111,13 +126,38 @@ def _versions() -> dict[str, str]:
 # --------------------------------------------------------------------------- write
 
 
+def _attr_bytes(v) -> bytes:
+    """Canonical bytes of an HDF5 attribute value (type tag, shape, content)."""
+    if isinstance(v, bytes):
+        return b"b:" + v
+    if isinstance(v, str):
+        return b"s:" + v.encode("utf-8")
+    a = np.asarray(v)
+    if a.dtype.kind in "OUS":  # arrays of strings
+        return b"S:" + json.dumps([str(x) for x in a.ravel()]).encode() + str(a.shape).encode()
+    return f"{a.dtype.str}{a.shape}:".encode() + np.ascontiguousarray(a).tobytes()
+
+
 def _digest(f: h5py.File) -> str:
+    """SHA-256 over every dataset (name, dtype, shape, bytes) and every attribute (of the
+    file, its groups and datasets), except the root ``content_sha256`` itself."""
     h = hashlib.sha256()
+
+    def attrs(prefix: str, obj) -> None:
+        for k in sorted(obj.attrs):
+            if prefix == "/" and k == "content_sha256":
+                continue
+            h.update(f"@{prefix}:{k}=".encode())
+            h.update(_attr_bytes(obj.attrs[k]))
+
+    attrs("/", f)
 
     def visit(name, obj):
         if isinstance(obj, h5py.Dataset):
-            h.update(name.encode())
-            h.update(np.ascontiguousarray(obj[()]).tobytes())
+            a = np.ascontiguousarray(obj[()])
+            h.update(f"D{name}:{a.dtype.str}{a.shape}".encode())
+            h.update(a.tobytes())
+        attrs(name, obj)
 
     f.visititems(visit)
     return h.hexdigest()
@@ -127,7 +167,8 @@ def _stack(arrs, shape) -> np.ndarray:
     return np.array(arrs, dtype=float) if len(arrs) else np.zeros((0,) + shape)
 
 
-def write_controller(path: Path, design, *, key: str, verification: dict | None = None) -> Path:
+def write_controller(path: Path, design, *, key: str, verification: dict | None = None,
+                     built_for: dict | None = None) -> Path:
     """Write a :class:`wtftc.lpv.design.Design` atomically to ``path``."""
     from wtftc.lpv.model import (
         PARAM_NAMES,
@@ -178,6 +219,8 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
             a["solves"] = json.dumps([s.__dict__ for s in res.solves], default=str)
             a["verification"] = json.dumps(verification or {}, default=str)
             for k, v in getattr(design, "attrs", {}).items():  # PFTC: gamma_f, delta_nominal, delta_fault, pftc
+                a[k] = v
+            for k, v in (built_for or {}).items():  # what it was built for (turbine, config)
                 a[k] = v
             g = f.create_group("parameters")
             names = list(PARAM_NAMES[: plant.n_theta + plant.n_delta])
@@ -400,9 +443,72 @@ def load_controller(path) -> LoadedController:
 # --------------------------------------------------------------------------- ensure
 
 
-def stable_path(name: str, root: Path | None = None) -> Path:
-    """``results/controllers/<name>.h5`` under ``root`` (default: the current folder)."""
-    return Path(root or ".") / "results" / "controllers" / f"{name}.h5"
+def _sha_json(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def turbine_tag(turbine) -> str:
+    """Short name of a turbine for file names: its preset name when it is that preset as
+    shipped (``sloth2010``), else ``<name>-<sha8>`` of its resolved parameters."""
+    from wtftc.config import load_turbine
+
+    name = str(getattr(turbine, "name", "turbine"))
+    try:
+        same = load_turbine(name) == turbine
+    except Exception:  # noqa: BLE001 - not a preset name
+        same = False
+    return name if same else f"{name}-{_sha_json(turbine.model_dump(mode='json'))[:8]}"
+
+
+def stable_path(name: str, root: Path | None = None, turbine=None) -> Path:
+    """The stable file of controller ``name`` built for ``turbine`` under ``root``.
+
+    ``results/controllers/<name>.h5`` for the default turbine (or ``turbine``
+    None), ``results/controllers/<name>@<turbine_tag>.h5`` for any other.
+
+    Raises
+    ------
+    ConfigError
+        ``name`` is not a safe file name (it could leave the folder).
+    """
+    from wtftc.config import name_problem
+    from wtftc.errors import ConfigError
+
+    why = name_problem(name)
+    if why is not None:
+        raise ConfigError([f"controller name: {why}"])
+    tag = None if turbine is None else turbine_tag(turbine)
+    file = f"{name}.h5" if tag in (None, DEFAULT_TURBINE) else f"{name}@{tag}.h5"
+    return Path(root or ".") / "results" / "controllers" / file
+
+
+def _built_for(cfg, turbine) -> dict:
+    return {
+        "turbine_name": str(getattr(turbine, "name", "")),
+        "turbine_tag": turbine_tag(turbine),
+        "turbine_sha256": _sha_json(turbine.model_dump(mode="json")),
+        "controller_config_sha256": _sha_json(cfg.model_dump(mode="json")),
+    }
+
+
+def _why_stale(path: Path, cfg, turbine, key: str) -> str:
+    """Why the file at ``path`` is not the controller for (cfg, turbine, code): one phrase."""
+    try:
+        with h5py.File(path, "r") as f:
+            a = dict(f.attrs)
+    except Exception:  # noqa: BLE001
+        return "the stable file is unreadable"
+    want = _built_for(cfg, turbine)
+    parts = []
+    if a.get("turbine_sha256") is not None and a.get("turbine_sha256") != want["turbine_sha256"]:
+        parts.append(f"it was built for turbine '{a.get('turbine_tag')}'")
+    if a.get("controller_config_sha256") is not None and a.get("controller_config_sha256") != want["controller_config_sha256"]:
+        parts.append("the controller config changed")
+    if a.get("code_version") is not None and a.get("code_version") != code_version():
+        parts.append(f"the code changed (version {a.get('code_version')} -> {code_version()})")
+    if int(a.get("format_version", -1)) != FORMAT_VERSION:
+        parts.append(f"file format {a.get('format_version')} -> {FORMAT_VERSION}")
+    return "; ".join(parts) or f"its cache key {a.get('cache_key')} differs from {key}"
 
 
 @dataclass
@@ -429,37 +535,54 @@ def ensure_controller(cfg, turbine, *, root: Path | None = None, force: bool = F
     from wtftc.lpv.design import SynthesisFailed, design_controller
     from wtftc.turbine.aero import load_surface
 
-    out = stable_path(cfg.name, root)
+    out = stable_path(cfg.name, root, turbine)
     cdir = out.parent / "cache"
     cdir.mkdir(parents=True, exist_ok=True)
     key = cache_key(cfg, turbine)
     entry = cdir / f"{key}.h5"
     notes: list[str] = []
-    with FileLock(str(out.parent / f".{cfg.name}.lock")):
+
+    def note(msg: str) -> None:
+        warnings.warn(msg, CacheWarning, stacklevel=3)
+        notes.append(msg)
+
+    with FileLock(str(out.parent / f".{out.stem}.lock")):
         if entry.exists() and not force:
             try:
                 check_file(entry, key)
-                if not out.exists() or _file_key(out) != key:
-                    _atomic_copy(entry, out)
-                return EnsureResult(out, entry, key, False, notes, None)
             except CacheError as exc:
-                msg = f"cache entry unusable, rebuilding: {exc}"
-                warnings.warn(msg, CacheWarning, stacklevel=2)
-                notes.append(msg)
-        elif out.exists() and not force:
+                note(f"cache entry unusable, re-synthesising: {exc}")
+            else:
+                if not out.exists():
+                    _atomic_copy(entry, out)
+                else:
+                    try:
+                        check_file(out, key)
+                    except CacheError as exc:
+                        _atomic_copy(entry, out)
+                        check_file(out, key)
+                        note(f"repaired {out} from the valid cache entry {entry.name} (it was: {exc})")
+                return EnsureResult(out, entry, key, False, notes, None)
+        if force:
+            note(f"re-synthesising {cfg.name}: --force given")
+        elif out.exists():
             try:
                 check_file(out, key)
+                note(f"{out} matches but its cache entry is missing; re-synthesising to rebuild it")
             except CacheError as exc:
-                msg = f"stable file does not match, rebuilding: {exc}"
-                warnings.warn(msg, CacheWarning, stacklevel=2)
-                notes.append(msg)
+                note(f"re-synthesising {cfg.name}: {out} is not this controller "
+                     f"({_why_stale(out, cfg, turbine, key)}; {exc})")
+        elif not entry.exists():
+            note(f"synthesising {cfg.name} for turbine '{turbine_tag(turbine)}': no cache entry for this "
+                 f"config, turbine and code version (key {key})")
         design = design_controller(cfg, turbine, load_surface(turbine.aerodynamics))
+        built_for = _built_for(cfg, turbine)
         report = None
         if verify_fn is not None:
             fd, tmp = tempfile.mkstemp(prefix=".verify.", suffix=".h5", dir=cdir)
             os.close(fd)
             try:
-                write_controller(Path(tmp), design, key=key)
+                write_controller(Path(tmp), design, key=key, built_for=built_for)
                 report = verify_fn(Path(tmp))
             finally:
                 Path(tmp).unlink(missing_ok=True)
@@ -470,7 +593,7 @@ def ensure_controller(cfg, turbine, *, root: Path | None = None, force: bool = F
                     f"({', '.join(failed) or 'see the report'}); solver status "
                     f"'{design.result.status}'; nothing was cached"
                 )
-        write_controller(entry, design, key=key, verification=report)
+        write_controller(entry, design, key=key, verification=report, built_for=built_for)
         _atomic_copy(entry, out)
         return EnsureResult(out, entry, key, True, notes, report)
 
