@@ -381,6 +381,9 @@ def simulate(
             _err(f"wtftc: {why}")
     check_resources(plan, n_jobs or 1)  # before any worker starts
     if executor == Executor.dask:
+        from wtftc.sim.executors import check_scheduler_address
+
+        check_scheduler_address(scheduler)
         _err(f"wtftc: connecting to the Dask scheduler {scheduler} (up to 30 s)")
     ex = make_executor(executor.value, jobs=n_jobs, scheduler=scheduler)
     _err(f"wtftc: {len(plan.cases)} case(s) -> {plan.out_dir} ({ex.name}, {ex.jobs} worker(s))")

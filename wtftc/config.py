@@ -511,7 +511,8 @@ def _format(err: dict[str, Any], model: type[BaseModel], data: Any, prefix: tupl
     if typ == "literal_error":
         return f"{where}: {key}: invalid value (got {_got(value)}; expected {err['ctx']['expected']})"
     if typ in _TYPE_WORDS:
-        return f"{where}: {key}: wrong type (got {_got(value)}, a {type(value).__name__}; expected {_TYPE_WORDS[typ]}){desc}"
+        tname = "mapping" if isinstance(value, dict) else "list" if isinstance(value, list) else type(value).__name__
+        return f"{where}: {key}: wrong type (got {_got(value)}, a {tname}; expected {_TYPE_WORDS[typ]}){desc}"
     if typ in ("too_short", "too_long"):
         return f"{where}: {key}: {err['msg'].lower()} (got {_got(value)})"
     msg = err["msg"].removeprefix("Value error, ")

@@ -157,7 +157,8 @@ def loads_yaml(text: str, source: str = "<string>") -> LineDict:
             loader.dispose()
     except yaml.reader.ReaderError as exc:  # a character YAML does not allow (control codes ...)
         line = text.count("\n", 0, max(0, int(exc.position))) + 1
-        raise ConfigError([f"{source}:{line}: not YAML text: {exc.reason} {exc.character!r} "
+        ch = chr(exc.character) if isinstance(exc.character, int) else exc.character
+        raise ConfigError([f"{source}:{line}: not YAML text: {exc.reason} ({ch!r}) "
                            f"at character {exc.position} (expected printable text)"]) from None
     except RecursionError:
         raise ConfigError([f"{source}:1: YAML nested too deeply (expected a config of a few levels)"]) from None

@@ -293,6 +293,16 @@ class LocalPoolExecutor:
         self._kill_pool()
 
 
+def check_scheduler_address(scheduler) -> None:
+    """Raise ConfigError unless ``scheduler`` looks like ``tcp://HOST:PORT``."""
+    import re
+
+    from wtftc.errors import ConfigError
+
+    if not isinstance(scheduler, str) or not re.match(r"^[a-z][a-z0-9+]*://[^\s/:]+:\d{1,5}$", scheduler):
+        raise ConfigError([f"--scheduler: not a scheduler address (got {scheduler!r}; expected tcp://HOST:PORT)"])
+
+
 class DaskExecutor:
     """Run the cases on a Dask ``distributed`` cluster.
 
@@ -320,13 +330,9 @@ class DaskExecutor:
                 from wtftc.errors import ConfigError
 
                 raise ConfigError(["--scheduler: the Dask executor needs a scheduler address (tcp://HOST:PORT)"])
-            import re
+            from wtftc.errors import UsageError
 
-            from wtftc.errors import ConfigError, UsageError
-
-            if not isinstance(scheduler, str) or not re.match(r"^[a-z][a-z0-9+]*://[^\s/:]+:\d{1,5}$", scheduler):
-                raise ConfigError([f"--scheduler: not a scheduler address (got {scheduler!r}; "
-                                   "expected tcp://HOST:PORT)"])
+            check_scheduler_address(scheduler)
             try:
                 self._client, self._own = Client(scheduler, timeout="30s"), True
             except (OSError, TimeoutError, ValueError) as exc:
