@@ -260,3 +260,33 @@ def test_simulate_arguments_give_exit_0_or_2(in_tmp, opts):
     written = {p.relative_to(in_tmp).parts[0] for p in in_tmp.rglob("*")}
     assert written <= {"out"}, written
     assert not sentinel.exists()
+
+
+def test_an_empty_name_list_is_not_the_study_default(in_tmp):
+    for opt in ("--scenario", "--controller"):
+        res = runner.invoke(cli.app, ["simulate", opt, " , ", "--duration", "1"])
+        assert res.exit_code == 2 and f"{opt}: no names given" in res.output, res.output
+    assert not (in_tmp / "results").exists()
+
+
+def test_table_repairs_a_damaged_metrics_csv_from_the_records(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "o"
+    plan = plan_sweep(study="t", turbine=Turbine(), scenarios={"nominal7": load_scenario("nominal7"),
+                                                               "fault15": load_scenario("fault15")},
+                      controllers={"aftc": ReferenceControllerConfig(name="aftc")},
+                      seeds=1, root_entropy=7, duration=2.0, out_dir=out)
+    run_sweep(plan)
+    good = (out / "metrics.csv").read_bytes()
+    (out / "metrics.csv").write_bytes(os.urandom(400))
+    res = runner.invoke(cli.app, ["table", "--study", str(out)])
+    assert res.exit_code == 0 and "rebuilt it" in res.output, res.output
+    assert (out / "metrics.csv").read_bytes() == good
+
+
+def test_an_output_folder_that_is_a_file_is_exit_2(in_tmp):
+    (in_tmp / "f").write_text("x")
+    res = runner.invoke(cli.app, ["simulate", "--scenario", "nominal7", "--controller", "reference",
+                                  "--duration", "1", "--out", str(in_tmp / "f")])
+    assert res.exit_code == 2 and "--out:" in res.output and "internal error" not in res.output, res.output
+    assert (in_tmp / "f").read_text() == "x"

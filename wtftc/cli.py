@@ -32,6 +32,20 @@ from wtftc.errors import ConfigError, Interrupted, NotYetImplemented, UsageError
 # that status as data in the synthesis/verify tables, so the line-numbered warning is noise.
 warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
 
+_show_warning = warnings.showwarning
+
+
+def _cli_showwarning(message, category, filename, lineno, file=None, line=None):
+    """wtftc's own warnings (e.g. CacheWarning: why a controller is re-synthesised or
+    repaired) as one ``wtftc: warning:`` line; others as Python shows them."""
+    if getattr(category, "__module__", "").startswith("wtftc"):
+        _err(f"wtftc: warning: {message}")
+        return
+    _show_warning(message, category, filename, lineno, file, line)
+
+
+warnings.showwarning = _cli_showwarning
+
 app = typer.Typer(
     name="wtftc",
     help=(
@@ -370,6 +384,11 @@ def simulate(
 
     if executor == Executor.dask and not scheduler:
         raise ConfigError(["--scheduler: --executor dask needs a scheduler address (tcp://HOST:PORT)"])
+    empty = [f"--{k}: no names given (got {v!r}; expected names, comma separated)"
+             for k, v in (("scenario", scenario), ("controller", controller))
+             if v is not None and _split(v) is None]
+    if empty:  # an empty list must not silently mean "the study's defaults"
+        raise ConfigError(empty)
     plan = plan_from_config(
         study=study, scenarios=_split(scenario), controllers=_split(controller),
         duration=duration, seeds=seeds, out=out,
@@ -499,8 +518,11 @@ def table(
     )
     from wtftc.report import build_table1, load_metrics, study_location, write_table1
 
+    if Path(study).is_dir():  # a results folder: repair its metrics.csv before reading it
+        _check_complete(Path(study), study, partial)
     loc = study_location(study)
-    _check_complete(loc.path, study, partial)
+    if not Path(study).is_dir():
+        _check_complete(loc.path, study, partial)
     labels = diagnosis_labels(study)
     if labels is not None:  # a study with diagnosis errors gets one row per scenario (issue 7)
         dtab = build_diagnosis_table(load_metrics(loc.path), labels, normalize=loc.normalize)

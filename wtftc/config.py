@@ -851,7 +851,7 @@ def _build_controller(data: LineDict) -> tuple[Any, list[str]]:
     valid = ", ".join(f"'{t}'" for t in _CONTROLLER_TYPES)
     if "type" not in data:
         return None, [f"{where}: type: missing required key (expected one of: {valid})"]
-    if typ not in _CONTROLLER_TYPES:
+    if not isinstance(typ, str) or typ not in _CONTROLLER_TYPES:
         close = difflib.get_close_matches(str(typ), list(_CONTROLLER_TYPES), n=1)
         hint = f"did you mean '{close[0]}'? " if close else ""
         return None, [f"{where}: type: unknown controller type (got {_got(typ)}; {hint}expected one of: {valid})"]

@@ -348,9 +348,15 @@ def folder_lock(folder: Path) -> Iterator[Path]:
     from wtftc.errors import UsageError
 
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / LOCK_NAME
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        if folder.exists() and not folder.is_dir():
+            raise FileExistsError(17, "exists and is not a folder", str(folder))
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / LOCK_NAME
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise UsageError(f"--out: {folder}: cannot use as the output folder "
+                         f"({exc.strerror or exc}; expected a folder you can write)") from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
