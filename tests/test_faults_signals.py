@@ -105,3 +105,21 @@ def test_sigterm_is_like_sigint_and_sigkill_of_the_parent_leaves_no_worker(tmp_p
     assert p.wait(timeout=600) == 0, p.stderr.read()
     st = folder_status(out)
     assert st.complete and st.csv_in_sync and len(st.finished) == 6
+
+
+def test_a_signal_whose_exception_was_swallowed_is_not_lost():
+    """Raised from a handler, Interrupted can land in a weakref callback ("Exception ignored");
+    the CLI then re-raises it at the next progress report (seen in the attack: a SIGTERM that a
+    sweep ignored, rc 0)."""
+    from wtftc import cli
+    from wtftc.errors import Interrupted
+
+    cli._PENDING.clear()
+    try:
+        cli._on_signal(signal.SIGTERM, None)
+    except Interrupted:
+        pass  # swallowed, as in a weakref callback
+    view = cli._SweepProgressView(1)
+    with pytest.raises(Interrupted):
+        view.update(None)
+    cli._PENDING.clear()

@@ -115,20 +115,44 @@ _PASSTHROUGH = _passthrough()
 _TERM_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
+#: Signals received and not yet acted on. Raising from a signal handler can be swallowed
+#: (the exception lands in a weakref callback or a __del__: "Exception ignored in ..."),
+#: so the signal is also recorded here and re-raised at the next progress report or
+#: when the body returns: a SIGTERM is never lost.
+_PENDING: list[int] = []
+
+
 def _on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
+    _PENDING.append(int(signum))
     raise Interrupted(signum)
 
 
-def _install_signal_handlers() -> None:
+def _raise_pending() -> None:
+    """Re-raise a signal whose exception was swallowed (see :data:`_PENDING`)."""
+    if _PENDING:
+        raise Interrupted(_PENDING[0])
+
+
+def _on_late_signal(signum, frame):  # noqa: ARG001 - signal handler signature
+    """A signal after the command body returned: everything is written; exit quietly at once."""
+    try:  # os.write: no buffered I/O inside a signal handler (it may interrupt a print)
+        os.write(2, f"\nwtftc: stopped by {signal.Signals(signum).name} after the command finished; "
+                    "all results are saved\n".encode())
+    finally:
+        os._exit(128 + int(signum))
+
+
+def _install_signal_handlers(handler=None) -> None:
     """SIGTERM/SIGHUP raise :class:`~wtftc.errors.Interrupted` (a KeyboardInterrupt) in the
-    main thread, so the sweep stores its finished cases and stops its workers as on Ctrl-C."""
+    main thread, so the sweep stores its finished cases and stops its workers as on Ctrl-C.
+    After the body (``handler`` = :func:`_on_late_signal`) they exit quietly at once."""
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         return
     for sig in _TERM_SIGNALS:
         try:
-            signal.signal(sig, _on_signal)
+            signal.signal(sig, handler or _on_signal)
         except (OSError, ValueError):  # pragma: no cover - e.g. not allowed here
             pass
 
@@ -139,8 +163,11 @@ def _handled(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         _install_signal_handlers()
+        _PENDING.clear()
         try:
-            return fn(*args, **kwargs)
+            out = fn(*args, **kwargs)
+            _raise_pending()
+            return out
         except _PASSTHROUGH:
             raise
         except Exception as exc:  # noqa: BLE001 - the one place that reports errors
@@ -160,6 +187,8 @@ def _handled(fn):
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(128 + int(signum))
+        finally:
+            _install_signal_handlers(_on_late_signal)
 
     return wrapper
 
@@ -455,6 +484,7 @@ class _SweepProgressView:
         return self
 
     def update(self, p) -> None:
+        _raise_pending()
         extra = f"failed {p.failed}, diverged {p.diverged}"
         if self._bar is not None:
             if p.message:
