@@ -52,6 +52,8 @@ table1: $(STAMP)
 	$(BIN)/wtftc simulate --study table1_seeds
 	$(BIN)/wtftc table --study table1_seeds
 	$(BIN)/wtftc simulate --study constant_winds
+	$(BIN)/wtftc simulate --study discretization
+	$(BIN)/wtftc table --study discretization
 	$(BIN)/wtftc plot fig5 --study table1
 	$(BIN)/wtftc simulate --study airsweep
 	$(BIN)/wtftc plot sweep --study airsweep --out results/table1/air_content_sweep.png
