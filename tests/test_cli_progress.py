@@ -73,7 +73,8 @@ def test_quiet_simulate_prints_only_the_results(tmp_path):
                "-j", "1", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "wtftc:" not in r.stderr and "[1/1]" not in r.stderr
-    assert "nominal7__reference__s000" in r.stdout
+    assert "nominal7-2s__reference__s000" in r.stdout  # a non-default duration is part of the case id
     r = _wtftc("simulate", "--scenario", "nominal7", "--controller", "reference", "--duration", "2",
                "-j", "1", "--out", "again", cwd=tmp_path)
-    assert "wtftc: planning" in r.stderr and "[1/1] nominal7__reference__s000" in r.stderr
+    # progress lines (a wait line such as "wtftc: planning" appears only for waits over 2 s off a terminal)
+    assert "[1/1] nominal7-2s__reference__s000" in r.stderr

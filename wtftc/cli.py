@@ -279,9 +279,10 @@ class _Waiting:
     """Progress for a wait of unknown length: a spinner with the elapsed time on a terminal,
     otherwise a start line and a heartbeat line every ``every`` seconds. Silent with -q."""
 
-    def __init__(self, label: str, *, every: float = 10.0):
+    def __init__(self, label: str, *, every: float = 10.0, delay: float | None = None):
         self.label = label
         self.every = every
+        self.delay = min(2.0, every) if delay is None else delay  # off a terminal: silent for a wait this short
         self._status = None
         self._thread = None
         self._stop = None
@@ -306,10 +307,14 @@ class _Waiting:
                     self._status.update(f"wtftc: {self.label} ({time.perf_counter() - self._t0:.0f} s)")
 
         else:
-            _err(f"wtftc: {self.label}")
             self._stop = threading.Event()
 
             def tick():
+                # off a terminal: a line only for a wait over 2 s (a quick step prints nothing), then a
+                # heartbeat every `every` seconds
+                if self.delay > 0 and self._stop.wait(self.delay):
+                    return
+                _err(f"wtftc: {self.label}")
                 while not self._stop.wait(self.every):
                     _err(f"wtftc: ... still {self.label} ({time.perf_counter() - self._t0:.0f} s)")
 
@@ -691,7 +696,7 @@ class _SweepProgressView:
             self._bar.start()
             self._task = self._bar.add_task("cases", total=self.total, extra=self._FIRST)
         elif not self.quiet:
-            self._first = _Waiting(self._FIRST, every=10.0).__enter__()
+            self._first = _Waiting(self._FIRST, every=10.0, delay=0.0).__enter__()
         return self
 
     def _first_case_done(self) -> None:
