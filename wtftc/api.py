@@ -16,7 +16,7 @@ Seeds. ``simulate(..., seed=k)`` is seed *index* k of the study (default
 ``table1``): the run's seed is ``SeedSequence(root_seed, spawn_key=(k, wind
 hash))`` (:func:`wtftc.sim.runner.case_seed`) with the study's root seed, so
 ``wtftc.simulate("nominal7", "reference", duration=60.0, seed=0)`` gives the
-metrics of the CLI case ``nominal7__reference__s000`` of ``wtftc simulate
+metrics of the CLI case ``nominal7-60s__reference__s000`` of ``wtftc simulate
 --scenario nominal7 --controller reference --duration 60``, bit for bit.
 
 Examples
@@ -26,7 +26,7 @@ A 10 s run of the reference PI (no synthesis needed):
 >>> import wtftc
 >>> r = wtftc.simulate("nominal7", "reference", duration=10.0, seed=0)
 >>> r.status, r.case_id
-('ok', 'nominal7__reference__s000')
+('ok', 'nominal7-10s__reference__s000')
 >>> r.metrics["simulated_time"]
 Metric(value=10.0, unit='s')
 >>> r.metrics["ise_omega_g"].unit
@@ -44,7 +44,7 @@ for ``table1``, as on the command line; give it to run shorter):
 >>> cfg = wtftc.load_controller_config("reference").model_copy(update={"kp": 3.0})
 >>> r2 = wtftc.simulate(sc, cfg, duration=5.0)
 >>> r2.case_id, r2.metrics["simulated_time"].value
-('nominal7__reference__s000', 5.0)
+('nominal7-5s__reference__s000', 5.0)
 
 Bad names fail at once, naming the allowed values:
 
