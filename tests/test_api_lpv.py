@@ -103,7 +103,8 @@ def test_sigma_over_the_grid_stays_below_gamma(root):
 def test_pi_margins_match_an_independent_loop_computation():
     """The PI loop of wtftc.analysis against a direct numpy evaluation of -K(jw) P(jw)."""
     from wtftc.analysis import analysis_controllers, margins_table
-    from wtftc.lpv.model import Weights, physical_matrices
+    from wtftc.lpv.model import physical_matrices
+    from wtftc.lpv.settings import LPVWeights
     from wtftc.turbine.operating_point import operating_point
 
     tb = wtftc.load_study("table1").turbine
@@ -115,7 +116,7 @@ def test_pi_margins_match_an_independent_loop_computation():
         op = operating_point(v, tb, surf)
         a = tb.pitch.alpha_from_air_content(air)
         wn, ze = tb.pitch.omega_n(a), tb.pitch.zeta(a)
-        A, _, B2, _, C2, *_ = physical_matrices(tb, Weights(), op.dTa_domega_r, op.dTa_dbeta, op.dTa_dv,
+        A, _, B2, _, C2, *_ = physical_matrices(tb, LPVWeights(), op.dTa_domega_r, op.dTa_dbeta, op.dTa_dv,
                                                 wn * wn, 2 * ze * wn)
         w = np.logspace(-1, 1.5, 20000)
         Pg = np.array([(C2[0] @ np.linalg.solve(1j * x * np.eye(9) - A, B2))[0] for x in w])
@@ -148,7 +149,7 @@ def test_aftc_runs_record_v_hat_and_theta_f_hat(root, monkeypatch):
     out = _wtftc("simulate", "--scenario", "nominal7", "--controller", "aftc", "--duration", "30", "-j", "1",
                  "--out", "results/vhat", cwd=root)
     assert out.returncode == 0, out.stderr
-    with h5py.File(root / "results" / "vhat" / "cases" / "nominal7__aftc__s000.h5", "r") as f:
+    with h5py.File(root / "results" / "vhat" / "cases" / "nominal7-30s__aftc__s000.h5", "r") as f:
         assert f["v_hat"].attrs["units"] == "m/s" and f["theta_f_hat"].attrs["units"] == "rad^2/s^2"
         assert np.array_equal(f["v_hat"][()], r.v_hat) and np.array_equal(f["theta_f_hat"][()], r.theta_f_hat)
 

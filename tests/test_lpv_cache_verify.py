@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import wtftc
+from wtftc import cache
 from wtftc.cache import (
     CacheError,
     CacheWarning,
@@ -46,8 +47,9 @@ def _check(rep, name):
 
 def _with_gamma(src, dst, factor):
     shutil.copy(src, dst)
-    with h5py.File(dst, "r+") as f:  # attrs are outside content_sha256: the file stays consistent
+    with h5py.File(dst, "r+") as f:  # a deliberate edit: re-sign it (content_sha256 covers the attributes)
         f.attrs["gamma"] = factor * float(f.attrs["gamma"])
+        f.attrs["content_sha256"] = cache._digest(f)
     return dst
 
 

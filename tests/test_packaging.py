@@ -63,12 +63,12 @@ def test_every_third_party_import_is_a_declared_dependency():
     assert not missing, "undeclared dependencies: " + "; ".join(missing)
 
 
-def test_the_import_scan_sees_click_and_cli_needs_it():
-    # guards the test above against scanning nothing: cli.py imports click (typer >= 0.29
-    # no longer pulls it in, so it must be declared itself)
+def test_the_import_scan_sees_the_cli_framework():
+    # guards the test above against scanning nothing: cli.py imports typer (which bundles its own
+    # click since 0.29; cli.py only looks click up when it is installed, in _passthrough)
     imports = _third_party_imports(ROOT / "wtftc")
-    assert "wtftc/cli.py" in imports["click"]
-    assert "click" in _requirement_names(PYPROJECT["project"]["dependencies"])
+    assert "wtftc/cli.py" in imports["typer"]
+    assert "typer" in _requirement_names(PYPROJECT["project"]["dependencies"])
 
 
 def test_every_config_folder_ships_as_a_package():

@@ -330,7 +330,8 @@ def test_the_dry_run_sees_every_solve_of_the_shipped_designs(tmp_path):
     assert len(log_a) == 1 + int(aftc.solver.conditioning_resolve)  # gamma-optimal solve (+ re-solve)
     p = pftc.passive
     n_step1 = 2 + int(p.step1 == "relaxation") + int(p.step1 == "necessary" and p.centre)  # (20), (21), ...
-    assert n_step1 + 1 <= len(log_p) <= n_step1 + 1 + p.refine_iterations  # step 2, refinements
+    n_cond = 2 * int(pftc.solver.conditioning_resolve)  # the re-solve with Y fixed, then with X fixed
+    assert n_step1 + 1 + n_cond <= len(log_p) <= n_step1 + 1 + p.refine_iterations + n_cond  # step 2, refinements
     assert len(set(log_p)) == len(log_p)
 
 

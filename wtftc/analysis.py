@@ -69,7 +69,8 @@ def physical_plant(turbine, v: float, air_content_pct: float, surface=None):
     """
     import control
 
-    from wtftc.lpv.model import STATE_NAMES, Weights, physical_matrices
+    from wtftc.lpv.model import STATE_NAMES, physical_matrices
+    from wtftc.lpv.settings import LPVWeights
     from wtftc.turbine.aero import load_surface
     from wtftc.turbine.operating_point import operating_point
 
@@ -78,7 +79,7 @@ def physical_plant(turbine, v: float, air_content_pct: float, surface=None):
     p = turbine.pitch
     alpha = p.alpha_from_air_content(float(air_content_pct))
     wn, ze = p.omega_n(alpha), p.zeta(alpha)
-    A, _, B2, _, C2, *_ = physical_matrices(turbine, Weights(), op.dTa_domega_r, op.dTa_dbeta, op.dTa_dv,
+    A, _, B2, _, C2, *_ = physical_matrices(turbine, LPVWeights(), op.dTa_domega_r, op.dTa_dbeta, op.dTa_dv,
                                             wn * wn, 2.0 * ze * wn)
     k = 6  # the physical states; the weight states (W_D, W_S, W_M) do not reach y
     return control.ss(A[:k, :k], B2[:k], C2[:, :k], np.zeros((3, 1)), inputs=["beta_ref"], outputs=list(_Y),
