@@ -146,28 +146,26 @@ def _lpv(df):
 
 
 @pytest.mark.paper
-def test_paper_claim1_lpv_controllers_track_better_than_the_pi(ci_metrics):
-    """Paper claim 1, the part that holds here: AFTC and PFTC < PI on int e^2 at 7 % and 15 %.
+def test_paper_claim1_aftc_tracks_better_than_the_pftc_and_both_better_than_the_pi(ci_metrics):
+    """Paper claim 1: AFTC < PFTC < PI on int e^2 at 7 % and 15 % (Table I: 1.00 < 1.18 < 1.59 and
+    1.19 < 1.29 < 1.79).
 
-    The paper's AFTC < PFTC (Table I: 1.00 vs 1.18 at 7 %, 1.19 vs 1.29 at
-    15 %) is NOT reproduced robustly: on one spec our two LPV controllers
-    differ by about 1 % over 5000 s (1.00 vs 1.01, 1.27 vs 1.28) and the order
-    flips at 15 % in this 300 s study. What we assert instead is the paper's
-    remark that they "behave similarly": within 10 % of each other.
+    With the implementable controllers (issue 11) and the rule-tuned PI (issue 14) it holds over
+    5000 s and five seeds (PFTC/AFTC 1.14 +- 0.02 at 7 %, 1.47 at 15 %; README, Results), and in this
+    300 s study. Before issue 11 the two LPV controllers tied within about 1 %.
     """
     df = ci_metrics
     _lpv(df)
     for s in ("nominal7", "fault15"):
         a, p, r = (_mean(df, c, s, "ise_omega_g") for c in ("aftc", "pftc", "reference"))
-        assert max(a, p) < r, s
-        assert abs(a / p - 1.0) < 0.10, s
+        assert a < p < r, s
 
 
 @pytest.mark.paper
 def test_paper_claim2_pftc_uses_less_pitch_than_the_aftc_at_7_percent(ci_metrics):
     """Paper claim 2 (Table I, 7 %: PFTC 0.94 vs AFTC 1.00 on int beta_dot^2).
 
-    It holds here with a thin margin (0.98 over 5000 s, 0.994 in this study).
+    It holds here clearly: 0.65 +- 0.01 over 5000 s and five seeds (it was 0.98 before issue 11).
     """
     df = ci_metrics
     _lpv(df)
