@@ -62,7 +62,7 @@ def _invoke(exc: BaseException):
     [
         (ConfigError(["f.yaml:3: a.b: bad (got 1; expected 2)"]), 2, "f.yaml:3: a.b: bad (got 1; expected 2)"),
         (NotYetImplemented("wtftc table", 4), 1, "wtftc table: not yet implemented (issue 4)"),
-        (FileNotFoundError(2, "No such file", "results/x.h5"), 1, "file not found: results/x.h5"),
+        (FileNotFoundError(2, "No such file", "results/x.h5"), 2, "file not found: results/x.h5"),
         (ModuleNotFoundError("No module named 'wtftc.lpv.verify'", name="wtftc.lpv.verify"), 1,
          "wtftc.lpv.verify is not yet implemented (issue 5)"),
         (ModuleNotFoundError("No module named 'dask'", name="dask"), 1, "missing dependency 'dask'"),

@@ -219,15 +219,16 @@ def _report(exc: Exception) -> int:
         if not mod.startswith("wtftc"):
             _err(f"wtftc: missing dependency '{mod}' ({exc}); try: pip install -e '.[dask]'")
             return 1
+    # a path the user gave that is missing, a folder or unreadable: a mistake in an argument (exit 2)
     if isinstance(exc, FileNotFoundError):
         _err(f"wtftc: file not found: {exc.filename or exc}")
-        return 1
+        return 2
     if isinstance(exc, IsADirectoryError):
         _err(f"wtftc: is a directory, expected a file: {exc.filename or exc}")
-        return 1
+        return 2
     if isinstance(exc, PermissionError):
         _err(f"wtftc: permission denied: {exc.filename or exc}")
-        return 1
+        return 2
     if isinstance(exc, OSError):
         _err(f"wtftc: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "))
         return 1
