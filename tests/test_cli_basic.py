@@ -87,3 +87,28 @@ def test_debug_env_shows_the_real_exception(monkeypatch):
 def test_split_comma_lists():
     assert cli._split(["a,b", "c", " d , "]) == ["a", "b", "c", "d"]
     assert cli._split(None) is None
+
+
+def test_verify_takes_a_controller_name(tmp_path, monkeypatch):
+    """`wtftc verify NAME` resolves an LPV controller to its stable file; a PI or unknown name is exit 2."""
+    from typer.testing import CliRunner
+
+    import wtftc.cache
+    import wtftc.lpv.cli_support as cs
+    from wtftc.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(app, ["verify", "reference"])
+    assert r.exit_code == 2 and "not an LPV controller" in r.output
+    r = CliRunner().invoke(app, ["verify", "nosuch"])
+    assert r.exit_code == 2 and "unknown controller 'nosuch'" in r.output
+    r = CliRunner().invoke(app, ["verify", "aftc_oracle"])  # an alias: its target's file, not there yet
+    assert r.exit_code == 2 and "results/controllers/aftc.h5" in r.output and "wtftc synthesize" in r.output
+    seen = []
+    target = wtftc.cache.stable_path("aftc")
+    target.parent.mkdir(parents=True)
+    target.write_bytes(b"")
+    monkeypatch.setattr(cs, "verify_lines", lambda file, **kw: (seen.append(file), (True, ["ok"]))[1])
+    r = CliRunner().invoke(app, ["verify", "aftc_oracle", "--no-tightness"])
+    assert r.exit_code == 0, r.output
+    assert seen == [target]

@@ -491,7 +491,8 @@ def tune(
 @app.command()
 @_handled
 def verify(
-    file: Annotated[Path, typer.Argument(help="A synthesised controller, results/controllers/NAME.h5.")],
+    file: Annotated[Path, typer.Argument(help="A synthesised controller file (results/controllers/NAME.h5), "
+                                              "or an LPV controller name (e.g. aftc).")],
     grid: Annotated[int, typer.Option(help="Grid points per parameter, vertices included.", min=2, max=200)] = 15,
     sample_time: Annotated[
         float | None,
@@ -511,6 +512,8 @@ def verify(
     """
     from wtftc.lpv.cli_support import verify_lines
 
+    if not file.exists() and file.suffix != ".h5" and len(file.parts) == 1:
+        file = _controller_file(str(file))
     if not file.exists():
         raise FileNotFoundError(2, "No such file", str(file))
     with _VerifyProgressView(grid) as view:
@@ -522,6 +525,25 @@ def verify(
         typer.echo(line)
     if not passed:
         raise typer.Exit(1)
+
+
+def _controller_file(name: str) -> Path:
+    """The stable file of LPV controller ``name`` (an alias: its target's) for the default study's turbine."""
+    from wtftc.cache import stable_path
+    from wtftc.config import LPVControllerConfig, available, load_controller
+    from wtftc.control.lpv_runtime import synthesis_config
+    from wtftc.lpv.cli_support import default_turbine
+
+    cfg = load_controller(name)  # an unknown name: exit 2 naming the known ones
+    if not isinstance(cfg, LPVControllerConfig):
+        lpv = [n for n in available("controller") if isinstance(load_controller(n), LPVControllerConfig)]
+        raise UsageError(f"verify: '{name}' is a {cfg.type} controller, not an LPV controller "
+                         f"(expected a file or one of: {', '.join(lpv)})")
+    path = stable_path(synthesis_config(cfg).name, turbine=default_turbine())
+    if not path.exists():
+        raise UsageError(f"verify: no synthesised controller '{name}' at {path}; "
+                         f"run `wtftc synthesize --controller {name}` first")
+    return path
 
 
 class _VerifyProgressView:
