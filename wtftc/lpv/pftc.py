@@ -92,6 +92,7 @@ from wtftc.lpv.synthesis import (
     SynthesisVariables,
     make_variables,
     recondition,
+    second_difference,
     solve_problem,
     synthesize,
     vertices,
@@ -335,14 +336,10 @@ def _sym(F):
 
 
 def _second_difference(fn, plant: AffinePlant, V, i: int, delta) -> cp.Expression:
-    """Coefficient of theta_i^2 of a matrix function quadratic in theta (gamma cancels)."""
-    k = plant.n_theta
-    zero = [0.0] * k
-    ep, em = list(zero), list(zero)
-    ep[i], em[i] = 1.0, -1.0
-    return 0.5 * (fn(plant, V, ep, zero, delta, 0.0) + fn(plant, V, em, zero, delta, 0.0)) - fn(
-        plant, V, zero, zero, delta, 0.0
-    )
+    """Coefficient of theta_i^2 of a matrix function quadratic in theta (gamma cancels);
+    :func:`wtftc.lpv.synthesis.second_difference` of ``fn(plant, V, theta, theta_dot, delta, 0)``."""
+    zero = [0.0] * plant.n_theta
+    return second_difference(lambda tv, rv: fn(plant, V, tv, rv, delta, 0.0), plant.n_theta, i, zero)[0]
 
 
 @dataclass

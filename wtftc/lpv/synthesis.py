@@ -72,6 +72,7 @@ __all__ = [
     "lmi_19a",
     "lmi_19b",
     "theta_squared_coefficient",
+    "second_difference",
     "vertices",
     "build_problem",
     "synthesize",
@@ -466,28 +467,38 @@ def lmi_19b(V: SynthesisVariables, theta: Sequence[float], n: int, alpha: float 
     return cp.bmat([[V.Xt(theta), eye], [eye, V.Yt(theta)]])  # (19b)
 
 
+def second_difference(fn, k: int, i: int, zero_rate, F0=None):
+    """The theta_i^2 coefficient of ``fn(theta, theta_dot)``, quadratic in theta: (F(e_i) + F(-e_i))/2 - F(0).
+
+    Exact for a quadratic polynomial whatever its other coefficients (the theta_i
+    and cross terms cancel, and so do gamma and the rate terms at theta_dot =
+    ``zero_rate``). Returns ``(F_ii, F(e_i), F(-e_i), F(0))``; ``F0`` reuses an
+    F(0) built already. The one second difference behind (19c), the pole disk's
+    multi-convexity and the PFTC's necessary conditions.
+    """
+    zero = [0.0] * k
+    ep, em = list(zero), list(zero)
+    ep[i], em[i] = 1.0, -1.0
+    Fp, Fm = fn(ep, zero_rate), fn(em, zero_rate)
+    F0 = fn(zero, zero_rate) if F0 is None else F0
+    return 0.5 * (Fp + Fm) - F0, Fp, Fm, F0
+
+
 def theta_squared_coefficient(
     plant: AffinePlant, V: SynthesisVariables, i: int, delta: Sequence[float], Ah_delta: Sequence | None = None
 ) -> cp.Expression:
-    """F_ii: the coefficient of theta_i^2 in (19a) (the matrix of (19c), times -1... see below).
+    """F_ii: the coefficient of theta_i^2 in (19a), the matrix of (19c).
 
     (19a) is a quadratic polynomial in theta, so its theta_i^2 coefficient is
-    exactly (F(e_i) + F(-e_i) - 2*F(0))/2 at theta_dot = 0, whatever the other
-    coefficients. In the paper's notation this is the block matrix of (19c)
+    exactly (F(e_i) + F(-e_i) - 2*F(0))/2 at theta_dot = 0 (:func:`second_difference`).
+    In the paper's notation this is the block matrix of (19c)
     (X_i*A_i + (*), Y_i*(A^Delta)'*X_i, A_i*Y_i + (*), B1_i'*X_i, C1_i*Y_i);
     computing it from :func:`lmi_19a` keeps the two consistent by construction.
     """
     k = plant.n_theta
     zero = [0.0] * k
-    ep = list(zero)
-    em = list(zero)
-    ep[i] = 1.0
-    em[i] = -1.0
     g = 0.0  # gamma cancels in the second difference
-    Fp = lmi_19a(plant, V, ep, zero, delta, g, Ah_delta)
-    Fm = lmi_19a(plant, V, em, zero, delta, g, Ah_delta)
-    F0 = lmi_19a(plant, V, zero, zero, delta, g, Ah_delta)
-    return 0.5 * (Fp + Fm) - F0  # (19c)
+    return second_difference(lambda tv, rv: lmi_19a(plant, V, tv, rv, delta, g, Ah_delta), k, i, zero)[0]  # (19c)
 
 
 def _sym(F):
@@ -546,12 +557,8 @@ def _box_lmis(fn, plant: AffinePlant, mode: str, rate_vertices, margin: float, z
     lifts = []
     if mode != "none":
         for i in range(k):
-            ep = [0.0] * k
-            em = [0.0] * k
-            ep[i] = 1.0
-            em[i] = -1.0
-            Fp, Fm = fn(ep, zero_rate), fn(em, zero_rate)
-            Fii = _sym(0.5 * (Fp + Fm) - F0)  # (19c): theta_i^2 coefficient
+            D, Fp, Fm, _ = second_difference(fn, k, i, zero_rate, F0)
+            Fii = _sym(D)  # (19c): theta_i^2 coefficient
             S = _support(Fii, scale=(Fp, Fm, F0))
             if S.size == 0:
                 continue
