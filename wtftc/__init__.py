@@ -3,17 +3,9 @@
 Reproduces and extends C. Sloth, T. Esbensen and J. Stoustrup, "Active and
 passive fault-tolerant LPV control of wind turbines", ACC 2010.
 
-The Python API (imported lazily, so ``import wtftc`` stays fast; details and
-doctested examples in :mod:`wtftc.api`)::
-
-    import wtftc
-    r = wtftc.simulate("fault15", "aftc", duration=600.0, seed=0)  # names or config objects
-    r.status, r.metrics                  # dict of every metric with units
-    r.to_pandas(); r.to_xarray(); r.plot()
-    s = wtftc.run_study("table1", jobs=2)  # same cases, seeds and files as the CLI
-    df = wtftc.load_results("table1")      # metrics DataFrame, units in df.attrs
-    c = wtftc.read_controller("results/controllers/aftc.h5")
-    G = c.to_statespace({"theta_op": 20.0, "theta_f": 100.0}, units="SI")  # python-control StateSpace
+The Python API (``simulate``, ``run_study``, ``load_results``, ``read_controller``, the
+config loaders) is imported lazily, so ``import wtftc`` stays fast; its overview and
+doctested examples are in :mod:`wtftc.api`.
 """
 
 from importlib.metadata import PackageNotFoundError, version
