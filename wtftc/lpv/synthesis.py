@@ -609,8 +609,6 @@ def build_problem(
     fixed_X=None,
     fixed_Y=None,
     objective: str = "gamma",
-    alpha: float = 1.0,
-    gamma_max: float | None = None,
     relax_delta: bool = False,
 ) -> BuiltProblem:
     """Assemble the SDP of the module docstring.
@@ -629,8 +627,6 @@ def build_problem(
         ``conditioning_trace_weight``). t > 1 keeps the
         eigenvalues of X*Y at or above t^2, so I - X*Y stays away from singular
         and (24) from its fast, near-singular reconstruction.
-    alpha : float
-        The off-diagonal of (19b) when not re-solving (1 in the paper).
     relax_delta : bool
         PFTC relaxation: replace X*A^Delta_j*Y by free matrices (see :func:`lmi_19a`); the
         problem is then convex with X, Y, B^, C^, D^ independent of Delta.
@@ -669,7 +665,7 @@ def build_problem(
             sizes += sz
     eye2 = np.eye(2 * n)
     conditioning = objective == "conditioning"
-    t = cp.Variable(name="t") if conditioning else alpha
+    t = cp.Variable(name="t") if conditioning else 1.0  # (19b) as in the paper: [[X, I], [I, Y]]
     R_xy = settings.conditioning_norm_bound if conditioning else R
     for tv in th_vertices:
         cons.append(_sym(lmi_19b(V, tv, n, t)) >> m * eye2)  # (19b); t > 1 in the re-solve
@@ -684,8 +680,6 @@ def build_problem(
             sizes.append(n)
     if isinstance(g, cp.Variable):
         cons.append(g >= 0)
-        if gamma_max is not None:
-            cons.append(g <= gamma_max)
     if conditioning:
         cons.append(t <= np.sqrt(R_xy))  # eig(X*Y) >= t^2 with X, Y <= R*I implies t <= R; this is not active
         size = sum(np.trace(np.asarray(c)) if not isinstance(c, cp.Expression) else cp.trace(c)
