@@ -269,7 +269,7 @@ def test_robust_variant_holds_one_gamma_over_the_fault_range(plant):
 def test_refinement_never_worsens_gamma(plant, design):
     # the conditioning re-solve (on by default) would back gamma_n off by 3 % after the refinement
     tight = SETTINGS.model_copy(update={"conditioning_resolve": False})
-    ref = synthesize_pftc(plant, STRUCT, tight, PassiveSettings(gamma_f=GAMMA_F, refine_iterations=3))
+    ref = synthesize_pftc(plant, STRUCT, tight, PassiveSettings(gamma_f=GAMMA_F, method="alternating", refine_iterations=3))
     assert ref.has_solution
     assert ref.gamma_n <= ref.two_step_gamma_n * (1 + 1e-6)
     gammas = [g for _, _, g in ref.refinement if np.isfinite(g)]

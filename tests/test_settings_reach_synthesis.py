@@ -84,7 +84,9 @@ ENABLED_BY = {
     "passive.centre": {"passive.step1": "necessary"},
     "passive.centre_slack": {"passive.step1": "necessary", "passive.centre": True},
     "passive.centre_bound": {"passive.step1": "necessary", "passive.centre": True},
-    "passive.refine_tol": {"passive.refine_iterations": 2},
+    "passive.refine_tol": {"passive.method": "alternating", "passive.refine_iterations": 2},
+    "passive.refine_iterations": {"passive.method": "alternating", "passive.refine_iterations": 2},
+    "passive.method": {"passive.method": "alternating", "passive.refine_iterations": 2},
     "runtime.fault_estimator.random_walk": {"runtime.fault_estimator.method": "ekf"},
     "runtime.fault_estimator.ekf_initial_std": {"runtime.fault_estimator.method": "ekf"},
 }
@@ -94,6 +96,7 @@ VALUES = {
     "weights.omega_3p": 6.0,  # None means 3*omega_r,nom = 5.1 rad/s; the unit-slip check wants 2..20 rad/s
     "runtime.fault_estimator.measurement_std_deg": 0.3,  # None means the turbine's pitch_std_deg, 0.2 deg
     "solver.pole_radius_rad_s": 120.0,  # shipped 150 rad/s (None would switch the pole region off)
+    "passive.method": "sequential",  # from the enabling alternating (two_step would need 0 iterations)
 }
 
 

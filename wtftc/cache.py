@@ -547,13 +547,15 @@ class EnsureResult:
     verification: dict | None
 
 
-def ensure_controller(cfg, turbine, *, root: Path | None = None, force: bool = False, verify_fn=None) -> EnsureResult:
+def ensure_controller(cfg, turbine, *, root: Path | None = None, force: bool = False, verify_fn=None,
+                      progress=None) -> EnsureResult:
     """Return the cached controller for ``cfg``, synthesising (and verifying) it if needed.
 
     ``verify_fn(tmp_path) -> dict`` must return a report with ``all_passed``
     (certificate and implementability, :func:`wtftc.lpv.verify.verify_file`; a
     report with only ``passed`` is read as that); a failed verification raises
-    :class:`wtftc.lpv.design.SynthesisFailed` and nothing is cached.
+    :class:`wtftc.lpv.design.SynthesisFailed` and nothing is cached. ``progress``
+    reaches :func:`wtftc.lpv.design.design_controller` (the PFTC's steps).
     """
     from filelock import FileLock
 
@@ -600,7 +602,7 @@ def ensure_controller(cfg, turbine, *, root: Path | None = None, force: bool = F
         elif not entry.exists():
             note(f"synthesising {cfg.name} for turbine '{turbine_tag(turbine)}': no cache entry for this "
                  f"config, turbine and code version (key {key})")
-        design = design_controller(cfg, turbine, load_surface(turbine.aerodynamics))
+        design = design_controller(cfg, turbine, load_surface(turbine.aerodynamics), progress=progress)
         built_for = _built_for(cfg, turbine)
         report = None
         if verify_fn is not None:

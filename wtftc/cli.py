@@ -435,12 +435,19 @@ def synthesize(
     from wtftc.lpv.cli_support import synthesis_names, synthesize_targets
 
     names = synthesis_names(controller)
-    lines = synthesize_targets(names, force=force)
+    current: list[_Waiting] = []
+
+    def step(name: str, line: str) -> None:  # a PFTC step solved: say so, keep the heartbeat
+        if current:
+            current[0].relabel(f"synthesize {name}: {line}; next solve")
+
+    lines = synthesize_targets(names, force=force, progress=step)
     label = f"synthesize: loading the configs ({len(names)} controller(s))"
     while True:
         # the library yields a line per step and never prints; the wait for the next line
         # (a synthesis: LMI solve(s) and the verification, tens of seconds) gets a spinner
-        with _Waiting(label, every=10.0):
+        with _Waiting(label, every=10.0) as w:
+            current[:] = [w]
             line = next(lines, None)
         if line is None:
             break
@@ -525,6 +532,63 @@ def verify(
         typer.echo(line)
     if not passed:
         raise typer.Exit(1)
+
+
+class PFTCMethod(enum.StrEnum):
+    two_step = "two_step"
+    alternating = "alternating"
+    sequential = "sequential"
+
+
+@app.command()
+@_handled
+def bracket(
+    controller: Annotated[str, typer.Argument(help="A passive LPV controller config (e.g. pftc).")] = "pftc",
+    hi: Annotated[float, typer.Option(help="gamma_f to start the certified end from [-].", min=1e-3)] = 3.0,
+    tol: Annotated[float, typer.Option(help="Stop when the ends are within this relative gap [-].",
+                                       min=1e-4, max=0.5)] = 0.02,
+    max_points: Annotated[int, typer.Option(help="Largest number of bisection midpoints.", min=0, max=30)] = 6,
+    method: Annotated[PFTCMethod | None, typer.Option(help="BMI method (default: the config's passive.method).")]
+    = None,
+    iterations: Annotated[int | None, typer.Option(help="Solves after step 2 for alternating/sequential "
+                                                         "(default: the config's passive.refine_iterations).",
+                                                   min=0, max=100)] = None,
+    out: Annotated[Path, typer.Option(help="Folder for bracket.csv, bracket.md and bracket.png.")]
+    = Path("results/pftc_bracket"),
+) -> None:
+    """Bracket the smallest certifiable gamma_f of a PFTC: proven infeasible below, certified above.
+
+    Each gamma_f is classified certified / infeasible / inconclusive / numerical from the solver
+    statuses (docs/pftc.md, "gamma_f bracket"); numerical failures are retried with the other solver
+    and with rescaling first.
+    """
+    from wtftc.lpv.cli_support import bracket_markdown, bracket_table, pftc_plant_for
+    from wtftc.lpv.pftc import bracket_gamma_f
+    from wtftc.plots import plot_bracket
+
+    cfg, plant, d_n = pftc_plant_for(controller)
+    update = {}
+    if method is not None:
+        update["method"] = method.value
+    if iterations is not None:
+        update["refine_iterations"] = iterations
+    passive = type(cfg.passive).model_validate({**cfg.passive.model_dump(), **update})
+    out.mkdir(parents=True, exist_ok=True)
+    n_max = max_points + 2
+    with _Waiting(f"bracket {controller}: robust relaxation, then up to {n_max} designs "
+                  f"(method {passive.method}; about a minute each)", every=15.0) as wait:
+        def progress(pt):
+            wait.relabel(f"bracket {controller}: gamma_f = {pt.gamma_f:.4f}: {pt.verdict} "
+                         f"(gamma_n {pt.gamma_n:.4g}, {pt.wall_time:.0f} s); next design")
+
+        br = bracket_gamma_f(plant, cfg.lyapunov, cfg.solver, passive, hi=hi, tol=tol, max_points=max_points,
+                             delta_nominal=d_n, progress=progress)
+    bracket_table(br).to_csv(out / "bracket.csv", index=False)
+    md = bracket_markdown(controller, br, passive.method)
+    (out / "bracket.md").write_text(md)
+    plot_bracket(br, out=out / "bracket", title=f"{controller}: gamma_f bracket ({passive.method})")
+    typer.echo(md)
+    typer.echo(f"wrote {out / 'bracket.csv'}, {out / 'bracket.md'}, {out / 'bracket.png'}")
 
 
 def _controller_file(name: str) -> Path:

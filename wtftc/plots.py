@@ -528,3 +528,56 @@ def plot_bode(responses: dict[str, dict], omega, *, v: float, out: Path) -> list
                    title=r"loop gain $L = -KP$, broken at the pitch reference", title_fontsize=7)
         fig.tight_layout(pad=0.3)
         return _save(fig, out)
+
+
+_VERDICT_STYLE = {
+    "certified": dict(marker="o", color="tab:green"),
+    "infeasible": dict(marker="x", color="tab:red"),
+    "inconclusive": dict(marker="s", color="tab:orange", mfc="none"),
+    "numerical": dict(marker="^", color="tab:gray", mfc="none"),
+}
+
+
+def plot_bracket(bracket, *, out: Path, title: str = "", iterations=None) -> list[Path]:
+    """The gamma_f bracket (:func:`wtftc.lpv.pftc.bracket_gamma_f`): gamma_n against gamma_f by verdict.
+
+    The shaded band left of the robust relaxation bound is proven infeasible; the
+    line gamma_n = gamma_f is the spec's limit. ``iterations``, optional: a list of
+    (label, [gamma_n per solve]) drawn in a second panel (gamma_n against iterations).
+    """
+    import matplotlib.pyplot as plt
+
+    with paper_style():
+        ncol = 2 if iterations else 1
+        fig, axes = plt.subplots(1, ncol, figsize=(COLUMN_WIDTH_IN * ncol, 2.6), squeeze=False)
+        a = axes[0, 0]
+        pts = bracket.points
+        gf = np.array([p.gamma_f for p in pts])
+        top = max(gf.max(), np.nanmax([p.gamma_n for p in pts] + [1.0])) * 1.1
+        if np.isfinite(bracket.robust_lower):
+            a.axvspan(0, bracket.robust_lower, color="tab:red", alpha=0.12, lw=0,
+                      label=f"proven infeasible (< {bracket.robust_lower:.3g})")
+        a.plot([0, top], [0, top], color="k", lw=0.6, dashes=(3, 2), label=r"$\gamma_n = \gamma_f$")
+        for v, st in _VERDICT_STYLE.items():
+            sel = [p for p in pts if p.verdict == v]
+            if not sel:
+                continue
+            y = [p.gamma_n if np.isfinite(p.gamma_n) else p.gamma_lower for p in sel]
+            a.plot([p.gamma_f for p in sel], y, ls="none", ms=5, label=v, **st)
+        a.set_xlim(0, top)
+        a.set_ylim(0, top)
+        a.set_xlabel(r"$\gamma_f$ [-]")
+        a.set_ylabel(r"$\gamma_n$ (or its lower bound) [-]")
+        a.set_title(title)
+        a.legend(loc="upper left", fontsize="small")
+        a.grid(True)
+        if iterations:
+            b = axes[0, 1]
+            for label, gs in iterations:
+                b.plot(range(len(gs)), gs, marker=".", label=label)
+            b.set_xlabel("solve after step 1")
+            b.set_ylabel(r"$\gamma_n$ [-]")
+            b.grid(True)
+            b.legend(fontsize="small")
+        fig.tight_layout(pad=0.3)
+        return _save(fig, out)

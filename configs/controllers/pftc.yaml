@@ -1,4 +1,5 @@
-# PFTC: passive fault-tolerant LPV controller, scheduled on the estimated wind only; the fault is unmeasured (paper Sec. III-D)
+# PFTC: passive fault-tolerant LPV controller, scheduled on the estimated wind only; the fault is unmeasured (paper Sec. III-D).
+# The default PFTC: designed at the paper's ratio gamma_f / gamma_AFTC = 1.8 (issue 12).
 # weights, scheduling, lyapunov, solver and scaling are IDENTICAL to aftc.yaml (paper: same performance
 # specification for a direct comparison); tests/test_pftc.py::test_pftc_spec_equals_aftc_spec checks it
 name: pftc
@@ -38,12 +39,16 @@ runtime:
   wind_source: estimator
   fault_source: estimator
   discretization: tustin
-passive:                           # used by the PFTC only (docs/pftc.md, "Shared spec")
-  gamma_f: 3.0                     # [-] paper: 1, which is not certifiable on this spec: the best robust gamma found is
-                                   # 2.19 and gamma_f = 1 and 2.3 (1.05 x 2.19) fail in step 2; 3.0 is the smallest value
-                                   # tried that certifies (gamma values depend on the weights: the paper's 1 has no
-                                   # absolute meaning across weight choices)
-  init: Y                          # fix Y from step 1 ((21)/relaxation); init X fails in step 2 on this spec
+passive:                           # used by the PFTC only (docs/pftc.md, "Shared spec" and "Paper ratio")
+  gamma_f: 1.40                    # [-] the paper's ratio: gamma_f = 1.8 x gamma_AFTC (paper: 1 / 0.556 = 1.8; our
+                                   # AFTC certifies 0.7788, so 1.8 x 0.7788 = 1.40); tests/test_pftc_paper_ratio.py
+                                   # checks the ratio against the shipped AFTC. The old gamma_f = 3 design is pftc_gf3
+  init: Y                          # fix Y from step 1 ((21)/relaxation)
   step1: relaxation                # step-1 matrix from the convex relaxation of (19) (X*A^Delta*Y free)
-  refine_iterations: 0
+  method: sequential               # convex-concave steps after step 2, each certified (docs/pftc.md); at
+                                   # gamma_f = 1.40 step 2 has no solution, so it starts from the robust design
+  refine_iterations: 8             # solves after step 2 at most
+  refine_tol: 0.01                 # stop when gamma_n improves by less than 1 %
+  sequential_tau: 1.0e-3           # Young's weight / ||A^Delta||: measured, one robust step from 2.39: tau 1 -> 2.34,
+                                   # 1e-1 -> 2.23, 1e-2 -> 1.99, 1e-3 -> 1.48, 1e-4 solver error (docs/pftc.md)
   robust: false

@@ -88,8 +88,11 @@ def synthesis_names(spec: str) -> list[str]:
     return out
 
 
-def synthesize_targets(names: list[str], *, force: bool = False, root: Path | None = None) -> Iterator[str]:
-    """Synthesise (or reuse) each named controller; yields progress lines."""
+def synthesize_targets(names: list[str], *, force: bool = False, root: Path | None = None,
+                       progress=None) -> Iterator[str]:
+    """Synthesise (or reuse) each named controller; yields progress lines.
+
+    ``progress(name, line)`` gets a line per solved PFTC step while a synthesis runs."""
     from wtftc.cache import ensure_controller
     from wtftc.config import load_controller
     from wtftc.lpv.verify import verify_file
@@ -104,8 +107,12 @@ def synthesize_targets(names: list[str], *, force: bool = False, root: Path | No
                "about half a minute")
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
+            step_line = None if progress is None else (
+                lambda st, n=name: progress(n, f"{st.kind}: {st.status}"
+                                            + (f", gamma_n = {st.gamma:.4g}" if st.gamma == st.gamma else "")
+                                            + (f" ({st.info.wall_time:.0f} s)" if st.info else "")))
             res = ensure_controller(cfg, turbine, root=root, force=force,
-                                    verify_fn=lambda p: verify_file(p))
+                                    verify_fn=lambda p: verify_file(p), progress=step_line)
         from wtftc.cache import CacheWarning
 
         for w in caught:
@@ -116,3 +123,47 @@ def synthesize_targets(names: list[str], *, force: bool = False, root: Path | No
             yield from _report_lines(res.verification)
         else:
             yield f"{name}: up to date -> {res.path} (entry {res.entry.name})"
+
+
+def pftc_plant_for(name: str):
+    """(config, passive plant, delta_nominal) of a passive LPV controller config, for the PFTC tools."""
+    from wtftc.config import load_controller
+    from wtftc.control.factory import surface_for
+    from wtftc.errors import ConfigError
+    from wtftc.lpv.design import model_from_config
+    from wtftc.lpv.pftc import passive_plant
+
+    cfg = load_controller(name)
+    if getattr(cfg, "type", None) != "lpv" or cfg.fault_tolerance != "passive":
+        raise ConfigError([f"controller '{name}' is not a passive LPV controller (type {cfg.type}, "
+                           f"fault_tolerance {getattr(cfg, 'fault_tolerance', None)}); expected e.g. pftc"])
+    turbine = default_turbine()
+    model = model_from_config(cfg, turbine, surface_for(turbine))
+    return cfg, passive_plant(model.plant, 1), 1.0  # normalised end of the larger omega_n^2 = fault-free
+
+
+def bracket_table(bracket) -> object:
+    """The bracket's points as a pandas DataFrame (one row per gamma_f)."""
+    import pandas as pd
+
+    return pd.DataFrame([p.row() for p in bracket.points])
+
+
+def bracket_markdown(name: str, bracket, method: str) -> str:
+    """A markdown report of :func:`wtftc.lpv.pftc.bracket_gamma_f`."""
+    rows = [[f"{p.gamma_f:.4f}", p.verdict, f"{p.gamma_n:.4f}", p.status,
+             f"{p.gamma_lower:.4f}", f"{p.wall_time:.0f}", p.row()["steps"]] for p in bracket.points]
+    table = tabulate(rows, headers=["gamma_f", "verdict", "gamma_n", "final status", "relaxation bound on gamma_n",
+                                    "time [s]", "steps (status, gamma)"], tablefmt="github")
+    return "\n".join([
+        f"# gamma_f bracket of {name} (method {method})",
+        "",
+        f"- robust relaxation: {bracket.robust_lower_status}, gamma = {bracket.robust_lower:.4f}: "
+        "every gamma_f below it is proven infeasible for the spec gamma_n <= gamma_f",
+        f"- largest proven infeasible gamma_f: {bracket.largest_infeasible:.4f}",
+        f"- smallest certified gamma_f: {bracket.smallest_certified:.4f}",
+        f"- wall time: {bracket.wall_time:.0f} s",
+        "",
+        table,
+        "",
+    ])

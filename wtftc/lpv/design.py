@@ -37,8 +37,10 @@ def model_from_config(cfg, turbine, surface) -> LPVModel:
     return build_lpv_model(turbine, surface, cfg.weights, cfg.scaling, cfg.scheduling)
 
 
-def design_controller(cfg, turbine, surface) -> Design:
+def design_controller(cfg, turbine, surface, progress=None) -> Design:
     """Build the model and solve Theorem 2 for an active (AFTC) config.
+
+    ``progress(step)``: the PFTC procedure's steps as they are solved (passive configs).
 
     Raises
     ------
@@ -49,7 +51,7 @@ def design_controller(cfg, turbine, surface) -> Design:
     if cfg.fault_tolerance == "passive":
         from wtftc.lpv.pftc import design_pftc  # issue 6
 
-        return design_pftc(cfg, turbine, surface)
+        return design_pftc(cfg, turbine, surface, progress=progress)
     model = model_from_config(cfg, turbine, surface)
     result = synthesize(model.plant, cfg.lyapunov, cfg.solver)
     if not result.has_solution:

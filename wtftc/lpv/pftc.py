@@ -34,11 +34,27 @@ Step 1 from the relaxation (``step1="relaxation"``): replace X*A^Delta*Y by a
 free matrix H; convex, a lower bound on the BMI (H = X*A^Delta*Y is feasible),
 with Delta-independent X, Y, B^, C^, D^ (:func:`solve_relaxation`).
 
-Refinement (``refine_iterations > 0``): fix Y from the last solution and solve
-(19) for X and the rest; fix the new X, solve for Y and the rest; and so on.
-The previous solution is feasible for the next problem, so gamma_n is
-non-increasing (up to solver tolerance); it stops when the relative
-improvement is below ``refine_tol`` or after ``refine_iterations`` solves.
+After step 2 (``method``, ``refine_iterations`` solves at most; each stops
+when the relative improvement is below ``refine_tol``):
+
+- ``two_step``: nothing more (the paper).
+- ``alternating``: fix Y from the last solution and solve (19) for X and the
+  rest; fix the new X, solve for Y and the rest; and so on. The previous
+  solution is feasible for the next problem, so gamma_n is non-increasing.
+- ``sequential``: convex-concave steps (:class:`wtftc.lpv.synthesis.Linearisation`):
+  X*A^Delta*Y is replaced by its linearisation at the last solution plus a
+  Young bound on the remainder, which makes every step an SDP whose solutions
+  satisfy the BMI itself (certified as they stand) and for which the last
+  solution is feasible (gamma_n non-increasing). Both X and Y move. When
+  step 2 has no solution at the asked gamma_f, the method starts from the
+  *robust* two-step design instead and takes robust steps (one gamma at
+  both Delta ends) until that gamma is at most gamma_f, then reliable ones.
+
+Numerical failures (a status that is neither ``optimal`` nor a certificate of
+infeasibility) are retried with the other solver and then with Clarabel's
+equilibration (``retry``, :func:`with_retries`); a solver that worked on a
+retry starts the next solves. :func:`bracket_gamma_f` brackets the smallest
+certifiable gamma_f by bisection with each point classified (:func:`verdict`).
 
 Reliable gamma between the vertices
 -----------------------------------
@@ -85,6 +101,7 @@ import numpy as np
 from wtftc.lpv.settings import LPVPassive
 from wtftc.lpv.synthesis import (
     AffinePlant,
+    Linearisation,
     LyapunovStructure,
     SolveInfo,
     SynthesisResult,
@@ -111,10 +128,21 @@ __all__ = [
     "solve_fixed",
     "solve_relaxation",
     "synthesize_pftc",
+    "solve_sequential",
+    "with_retries",
+    "pick",
+    "verdict",
+    "bracket_gamma_f",
+    "GammaFBracket",
     "design_pftc",
 ]
 
 Init = Literal["X", "Y"]
+
+#: Solver statuses that come with numbers.
+HAS_SOLUTION = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+#: Statuses that are answers: a solution the solver calls optimal, or its certificate of infeasibility.
+DECISIVE = (cp.OPTIMAL, cp.INFEASIBLE)
 
 
 # --------------------------------------------------------------------------- settings
@@ -473,7 +501,7 @@ def solve_necessary(
     built = build_necessary_problem(plant, structure, settings, which=which, gamma=gamma, centre_bound=centre_bound)
     info = solve_problem(built, settings)  # type: ignore[arg-type]  (duck-typed: .problem)
     kind = f"necessary-{which}" if centre_bound is None else f"centre-{which}"
-    if info.status not in ("optimal", "optimal_inaccurate"):
+    if info.status not in HAS_SOLUTION:
         return PFTCStep(kind, info.status, float("nan"), info)
     P0, Ps = _lyap_values(built.variables, which, plant)
     vals = {f"{which}0": P0, which: np.array(Ps)}
@@ -504,7 +532,7 @@ def solve_relaxation(
 
     built = build_problem(plant, structure, settings, gamma=gamma, relax_delta=True)
     info = solve_problem(built, settings)
-    if info.status not in ("optimal", "optimal_inaccurate"):
+    if info.status not in HAS_SOLUTION:
         return PFTCStep("relaxation", info.status, float("nan"), info)
     return PFTCStep("relaxation", info.status, float(built.gamma.value), info,
                     values=_values(built.variables, plant))
@@ -532,6 +560,69 @@ def solve_fixed(
     return PFTCStep(
         f"fixed-{fixed}", res.status, res.gamma, res.solves[0] if res.solves else None, res, res.values
     )
+
+
+def solve_sequential(
+    plant: AffinePlant,
+    structure: LyapunovStructure,
+    settings: SynthesisSettings,
+    *,
+    point: dict[str, np.ndarray],
+    gamma,
+    tau_scale: float = 1.0,
+    kind: str = "sequential",
+) -> PFTCStep:
+    """One convex-concave step: (19) with X*A^Delta*Y bounded around ``point`` (:class:`Linearisation`).
+
+    ``point`` is a feasible solution of the BMI (values of a previous step).
+    The step's solution satisfies the BMI itself (so it is certified as it
+    stands), and ``point`` is feasible for it, so its gamma_n is at most the
+    point's. No conditioning re-solve here (the procedure runs it at the end).
+    """
+    lin = Linearisation.at_point(plant, _pair(point, "X"), _pair(point, "Y"), tau_scale)
+    settings = settings.model_copy(update={"conditioning_resolve": False})
+    res = synthesize(plant, structure, settings, gamma=gamma, linearisation=lin)
+    return PFTCStep(kind, res.status, res.gamma, res.solves[0] if res.solves else None, res, res.values)
+
+
+def retry_settings(settings: SynthesisSettings) -> list[tuple[str, SynthesisSettings]]:
+    """The retries of a numerical failure, in order: the other solver with its defaults, then
+    Clarabel with its own equilibration (a diagonal rescaling of the problem data) on."""
+    other = "cvxopt" if settings.name == "clarabel" else "clarabel"
+    own = dict(settings.options) if settings.name == "clarabel" else {}
+    return [
+        (other, settings.model_copy(update={"name": other, "options": {}})),
+        ("rescaled", settings.model_copy(update={"name": "clarabel", "options": {**own, "equilibrate_enable": True}})),
+    ]
+
+
+def with_retries(run, settings: SynthesisSettings, retry: bool = True, *,
+                 accept_inaccurate: bool = False) -> list[PFTCStep]:
+    """Run ``run(settings) -> PFTCStep``; when its status is not decisive (optimal, or a certificate of
+    infeasibility), retry with :func:`retry_settings` until one is. Returns every attempt, first
+    one first; :func:`pick` chooses the one that counts.
+
+    ``accept_inaccurate``: an ``optimal_inaccurate`` solution is not retried (for a step whose
+    solution is only a start for the next one, and is not a bound or the final design)."""
+    attempts = [run(settings)]
+    done_ = attempts[0].status in DECISIVE or (accept_inaccurate and attempts[0].has_solution)
+    if not retry or done_:
+        return attempts
+    for tag, s in retry_settings(settings):
+        st = run(s)
+        st.kind = f"{st.kind} (retry: {tag})"
+        attempts.append(st)
+        if st.status in DECISIVE:
+            break
+    return attempts
+
+
+def pick(attempts: Sequence[PFTCStep]) -> PFTCStep:
+    """The attempt that counts: the first decisive one, else the first with numbers, else the last."""
+    for st in attempts:
+        if st.status in DECISIVE:
+            return st
+    return next((st for st in attempts if st.has_solution), attempts[-1])
 
 
 # --------------------------------------------------------------------------- procedure
@@ -585,7 +676,7 @@ class PFTCResult:
     @property
     def ok(self) -> bool:
         """True when the final solve is ``optimal`` (``optimal_inaccurate`` needs the independent check)."""
-        return self.status == "optimal" and self.values is not None
+        return self.status == cp.OPTIMAL and self.values is not None
 
     @property
     def has_solution(self) -> bool:
@@ -619,13 +710,15 @@ class PFTCResult:
     def summary(self) -> dict:
         """JSON-ready record of the procedure (stored in the cache file)."""
         return {
+            "status": self.status, "message": self.message,
             "gamma_n": self.gamma_n, "gamma_f": self.gamma_f, "robust": self.passive.robust,
             "init": self.passive.init, "centre": self.passive.centre, "centre_slack": self.passive.centre_slack,
             "centre_bound": self.passive.centre_bound, "refine_iterations": self.passive.refine_iterations,
             "gamma_lower": self.gamma_lower, "gamma_lower_X": self.gamma_lower_X,
             "gamma_lower_Y": self.gamma_lower_Y, "gamma_lower_relaxation": self.gamma_lower_relaxation,
             "step1": self.passive.step1, "two_step_gamma_n": self.two_step_gamma_n,
-            "steps": [{"kind": s.kind, "status": s.status, "gamma": s.gamma,
+            "method": self.passive.method, "retry": self.passive.retry,
+            "steps": [{"kind": s.kind, "status": s.status, "gamma": s.gamma, "solver": s.info.solver if s.info else None,
                        "solve_time": s.info.solve_time if s.info else None,
                        "compile_time": s.info.compile_time if s.info else None,
                        "wall_time": s.info.wall_time if s.info else None} for s in self.steps],
@@ -634,8 +727,8 @@ class PFTCResult:
 
     @property
     def refinement(self) -> list[tuple[str, str, float]]:
-        """(kind, status, gamma_n) of every (19) solve: step 2 then the refinements."""
-        return [(s.kind, s.status, s.gamma) for s in self.steps if s.kind.startswith("fixed")]
+        """(kind, status, gamma_n) of every (19) solve: step 2 then the refinements (retries included)."""
+        return [(s.kind, s.status, s.gamma) for s in self.steps if s.kind.startswith(("fixed", "sequential"))]
 
 
 def _pair(values: dict[str, np.ndarray], name: str) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -649,6 +742,7 @@ def synthesize_pftc(
     passive: PassiveSettings | None = None,
     *,
     delta_nominal: float | None = None,
+    progress=None,
 ) -> PFTCResult:
     """The PFTC design: two-step BMI procedure (paper Sec. III-C), optional refinement.
 
@@ -673,6 +767,9 @@ def synthesize_pftc(
     delta_nominal : float, optional
         The fault-free end of ``plant.delta_box`` (default: the end nearer 0;
         NOTES 5 puts the fault-free plant at Delta = 0).
+    progress : callable, optional
+        ``progress(step)`` with each :class:`PFTCStep` as it is solved (the CLI
+        shows it; the library never prints).
 
     Returns
     -------
@@ -700,24 +797,40 @@ def synthesize_pftc(
 
     first = passive.init
     eq = {"X": "(20)", "Y": "(21)"}
+    retry = passive.retry
+
+    preferred = [settings]  # a retry that worked starts the next solves (the same solver keeps working)
+
+    def run(fn, start_only: bool = False) -> PFTCStep:
+        attempts = with_retries(fn, preferred[0], retry, accept_inaccurate=start_only)
+        steps.extend(attempts)
+        if progress is not None:
+            for a in attempts:
+                progress(a)
+        chosen = pick(attempts)
+        if chosen.status == cp.OPTIMAL and "(retry: " in chosen.kind:
+            tag = chosen.kind.split("(retry: ")[1].rstrip(")")
+            preferred[0] = dict(retry_settings(preferred[0]))[tag]
+        return chosen
+
     picked = None
     for which in (first, "Y" if first == "X" else "X"):
         st = solve_necessary(plant, structure, settings, which=which, gamma=rule)
         steps.append(st)
-        lower[which] = st.gamma if st.has_solution else float("nan")
+        lower[which] = st.gamma if st.status == cp.OPTIMAL else float("nan")
         if which == first:
             picked = st
     if passive.step1 == "relaxation":
-        st = solve_relaxation(plant, structure, settings, gamma=rule)
-        steps.append(st)
-        lower["relaxation"] = st.gamma if st.has_solution else float("nan")
+        st = run(lambda s: solve_relaxation(plant, structure, s, gamma=rule), start_only=True)
+        lower["relaxation"] = st.gamma if st.status == cp.OPTIMAL else float("nan")
         if not st.has_solution:
             return done(st.status, float("nan"), None, msg=f"step 1 relaxation returned {st.status}")
         picked = st
     elif not picked.has_solution:
         return done(picked.status, float("nan"), None, msg=f"step 1 {eq[first]} returned {picked.status}")
     if passive.centre and passive.step1 == "necessary":
-        g_c = (1.0 + passive.centre_slack) * max(v for v in lower.values() if np.isfinite(v))
+        lows = [v for v in lower.values() if np.isfinite(v)] or [picked.gamma]  # optimal ones, else the picked
+        g_c = (1.0 + passive.centre_slack) * max(lows)
         if not passive.robust and g_c >= passive.gamma_f:
             return done("infeasible", float("nan"), None, msg=(
                 f"the necessary conditions need gamma_n >= {g_c / (1 + passive.centre_slack):.4g}, "
@@ -730,25 +843,59 @@ def synthesize_pftc(
             return done(st.status, float("nan"), None, msg=f"step 1 centring of {eq[first]} returned {st.status}")
         picked = st
     fixed = first
-    step = solve_fixed(plant, structure, settings, fixed=fixed, value=_pair(picked.values, fixed), gamma=rule)
-    steps.append(step)
+    value = _pair(picked.values, fixed)
+    more = passive.method != "two_step" and passive.refine_iterations > 0  # step 2 is then only a start
+    step = run(lambda s: solve_fixed(plant, structure, s, fixed=fixed, value=value, gamma=rule), start_only=more)
+    phase_rule = rule
+    robust_start = False
+    if not step.has_solution and passive.method == "sequential" and not passive.robust:
+        # no reliable start: the robust two-step, then robust convex-concave steps down to gamma <= gamma_f
+        robust_start = True
+        phase_rule = _gamma_rule(d_n, d_f, passive.model_copy(update={"robust": True}))
+        rel = run(lambda s: solve_relaxation(plant, structure, s, gamma=phase_rule), start_only=True)
+        rel.kind = rel.kind.replace("relaxation", "relaxation-robust", 1)
+        if rel.has_solution:
+            value = _pair(rel.values, fixed)
+            step = run(lambda s: solve_fixed(plant, structure, s, fixed=fixed, value=value, gamma=phase_rule),
+                       start_only=True)
+            step.kind = step.kind.replace(f"fixed-{fixed}", f"fixed-{fixed}-robust", 1)
     if not step.has_solution:
         return done(step.status, float("nan"), None, msg=f"step 2 ((19) with {fixed} fixed) returned {step.status}")
     best = step
-    two_step = step.gamma
+    two_step = float("nan") if robust_start else step.gamma
+    tau = passive.sequential_tau
     for _ in range(passive.refine_iterations):
-        fixed = "Y" if fixed == "X" else "X"
-        nxt = solve_fixed(plant, structure, settings, fixed=fixed, value=_pair(best.values, fixed), gamma=rule)
-        steps.append(nxt)
+        if robust_start and phase_rule is not rule and best.gamma <= passive.gamma_f:
+            phase_rule = rule  # the robust point meets gamma_f at both ends: a reliable start
+        if passive.method == "alternating":
+            fixed = "Y" if fixed == "X" else "X"
+            value = _pair(best.values, fixed)
+            nxt = run(lambda s, f=fixed, v=value: solve_fixed(plant, structure, s, fixed=f, value=v, gamma=rule))
+        else:  # sequential; a failed step is retried with 10x tau, twice
+            kind = "sequential" if phase_rule is rule else "sequential-robust"
+            for _attempt in range(3):
+                nxt = run(lambda s, p=best.values, t=tau, r=phase_rule, k=kind: solve_sequential(
+                    plant, structure, s, point=p, gamma=r, tau_scale=t, kind=k))
+                if nxt.status == cp.OPTIMAL:
+                    break
+                tau *= 10.0
         if not nxt.has_solution or not nxt.gamma < best.gamma:
             break
         improvement = (best.gamma - nxt.gamma) / best.gamma
+        switching = phase_rule is not rule and nxt.gamma <= passive.gamma_f
         best = nxt
-        if improvement < passive.refine_tol:
+        if improvement < passive.refine_tol and not switching:
             break
+    if phase_rule is not rule and best.gamma <= passive.gamma_f:
+        phase_rule = rule  # the last robust step met gamma_f: a reliable design with gamma_n = its gamma
+    if phase_rule is not rule:
+        return done("infeasible", float("nan"), None, msg=(
+            f"no reliable start at gamma_f = {passive.gamma_f:g}: step 2 failed and the robust descent "
+            f"stopped at gamma = {best.gamma:.4g} > gamma_f after {passive.refine_iterations} solves; raise "
+            "passive.gamma_f or passive.refine_iterations"))
     if settings.conditioning_resolve:
-        # at the backed-off gamma, with the step-2 matrix fixed and then the other one (both LMIs): the
-        # first moves the free matrix, the second the one step 1 chose; each is kept only if cond(I - X*Y) drops
+        # at the backed-off gamma, with the last fixed matrix fixed and then the other one (both LMIs):
+        # each is kept only if cond(I - X*Y) drops
         for which in (fixed, "Y" if fixed == "X" else "X"):
             kw = {"fixed_X": _pair(best.values, "X")} if which == "X" else {"fixed_Y": _pair(best.values, "Y")}
             res = recondition(plant, structure, settings, best.result, gamma=rule, **kw)
@@ -761,10 +908,162 @@ def synthesize_pftc(
     return done(best.status, best.gamma, best.values, two_step)
 
 
+# --------------------------------------------------------------------------- gamma_f bracket
+
+
+#: The verdicts of :func:`verdict`.
+VERDICTS = ("certified", "infeasible", "inconclusive", "numerical")
+
+
+def verdict(res: PFTCResult, gamma_f: float) -> str:
+    """Classify one reliable design at ``gamma_f`` against the spec gamma(D_f) = gamma_f, gamma_n <= gamma_f.
+
+    - ``certified``: the final solve is ``optimal`` and gamma_n <= gamma_f (the
+      fault-free end at least as good as the faulty one, as in the paper);
+    - ``infeasible``: proven: a lower bound on gamma_n (the convex relaxation, or
+      a necessary condition (20)/(21), solved ``optimal``) is above gamma_f, or
+      the relaxation has a certificate of infeasibility;
+    - ``numerical``: the step that decides ended in a numerical failure after
+      the retries (or only an inaccurate solution meets the spec);
+    - ``inconclusive``: the method found no design meeting the spec but nothing
+      proves there is none (e.g. step 2 infeasible for the step-1 matrix).
+    """
+    if res.ok and res.gamma_n <= gamma_f * (1.0 + 1e-9):
+        return "certified"
+    for st in res.steps:
+        base = st.kind.split(" (retry")[0]
+        if base in ("relaxation", "necessary-X", "necessary-Y"):
+            if st.status == cp.INFEASIBLE and base == "relaxation":
+                return "infeasible"
+            if st.status == cp.OPTIMAL and st.gamma > gamma_f * (1.0 + 1e-6):
+                return "infeasible"
+    if res.values is not None and res.gamma_n <= gamma_f * (1.0 + 1e-9):
+        return "numerical"  # meets the spec, but not with an optimal final solve
+    if res.values is None and res.status not in DECISIVE:
+        return "numerical"
+    return "inconclusive"
+
+
+@dataclass
+class BracketPoint:
+    """One gamma_f of :func:`bracket_gamma_f`: the design there and its :func:`verdict`."""
+
+    gamma_f: float
+    verdict: str
+    gamma_n: float
+    status: str
+    gamma_lower: float
+    steps: list[tuple[str, str, float]]
+    wall_time: float
+    method: str
+
+    def row(self) -> dict:
+        """A flat record for a table."""
+        return {"gamma_f": self.gamma_f, "verdict": self.verdict, "gamma_n": self.gamma_n, "status": self.status,
+                "gamma_lower_relaxation": self.gamma_lower, "method": self.method, "wall_time_s": self.wall_time,
+                "steps": "; ".join(f"{k}: {s}" + (f" {g:.4g}" if np.isfinite(g) else "") for k, s, g in self.steps)}
+
+
+@dataclass
+class GammaFBracket:
+    """The smallest certifiable gamma_f, bracketed (:func:`bracket_gamma_f`).
+
+    ``robust_lower`` is the optimum of the robust convex relaxation (one gamma
+    at both Delta vertices): a design meeting the spec at gamma_f is a robust
+    design at gamma = gamma_f, so every gamma_f below ``robust_lower`` is
+    proven infeasible (when its status is ``optimal``).
+    """
+
+    robust_lower: float
+    robust_lower_status: str
+    points: list[BracketPoint]
+    wall_time: float = 0.0
+
+    @property
+    def smallest_certified(self) -> float:
+        """Smallest gamma_f certified [-] (nan if none)."""
+        c = [p.gamma_f for p in self.points if p.verdict == "certified"]
+        return min(c) if c else float("nan")
+
+    @property
+    def largest_infeasible(self) -> float:
+        """Largest gamma_f proven infeasible [-]: the robust relaxation's optimum (a supremum) or a point."""
+        c = [p.gamma_f for p in self.points if p.verdict == "infeasible"]
+        if self.robust_lower_status == cp.OPTIMAL:
+            c.append(self.robust_lower)
+        return max(c) if c else float("nan")
+
+
+def bracket_gamma_f(
+    plant: AffinePlant,
+    structure: LyapunovStructure,
+    settings: SynthesisSettings,
+    passive: PassiveSettings,
+    *,
+    hi: float,
+    tol: float = 0.02,
+    max_points: int = 6,
+    delta_nominal: float | None = None,
+    progress=None,
+) -> GammaFBracket:
+    """Bisection on gamma_f between the proven-infeasible and the certified side.
+
+    1. The robust relaxation: every gamma_f below its optimum is infeasible.
+    2. The design at ``hi`` (must be certified to start), and one at 0.97 times
+       the robust bound, which must come out infeasible (the check can fail).
+    3. Bisection: the midpoint's :func:`verdict` moves the certified end down
+       (certified) or the other end up (anything else); it stops when the ends
+       are within ``tol`` (relative) or after ``max_points`` midpoints.
+
+    Each design is :func:`synthesize_pftc` with ``passive`` at that gamma_f
+    (its ``method``, its retries), without the conditioning re-solve, which
+    does not change the verdict, plus the relaxation at that gamma_f (the lower
+    bound of the verdict) when ``passive.step1`` does not already solve it.
+    ``progress(point)`` is called after each.
+    """
+    t0 = time.perf_counter()
+    tight = settings.model_copy(update={"conditioning_resolve": False})
+    d_n, d_f = _nominal_fault_vertices(plant, delta_nominal)
+    robust = passive.model_copy(update={"robust": True})
+    rob = pick(with_retries(lambda s: solve_relaxation(plant, structure, s, gamma=_gamma_rule(d_n, d_f, robust)),
+                            tight, passive.retry))
+    points: list[BracketPoint] = []
+
+    def evaluate(g: float) -> BracketPoint:
+        p = passive.model_copy(update={"gamma_f": float(g), "robust": False})
+        res = synthesize_pftc(plant, structure, tight, p, delta_nominal=d_n)
+        if p.step1 != "relaxation":  # the lower bound at this gamma_f, for the verdict
+            rel = with_retries(lambda s: solve_relaxation(plant, structure, s, gamma=_gamma_rule(d_n, d_f, p)),
+                               tight, p.retry)
+            res.steps[:0] = rel
+            res.gamma_lower_relaxation = pick(rel).gamma if pick(rel).status == cp.OPTIMAL else float("nan")
+        pt = BracketPoint(float(g), verdict(res, g), res.gamma_n, res.status, res.gamma_lower_relaxation,
+                          [(s.kind, s.status, s.gamma) for s in res.steps], res.wall_time, p.method)
+        points.append(pt)
+        if progress is not None:
+            progress(pt)
+        return pt
+
+    lo = rob.gamma if rob.status == cp.OPTIMAL else 0.0
+    if rob.status == cp.OPTIMAL:
+        evaluate(0.97 * rob.gamma)
+    top = evaluate(hi)
+    if top.verdict == "certified":
+        for _ in range(max_points):
+            if hi - lo <= tol * hi:
+                break
+            mid = 0.5 * (lo + hi)
+            if evaluate(mid).verdict == "certified":
+                hi = mid
+            else:
+                lo = mid
+    return GammaFBracket(rob.gamma, rob.status, sorted(points, key=lambda q: q.gamma_f), time.perf_counter() - t0)
+
+
 # --------------------------------------------------------------------------- config -> design
 
 
-def design_pftc(cfg, turbine, surface):
+def design_pftc(cfg, turbine, surface, progress=None):
     """Build the model and run :func:`synthesize_pftc` for a passive config; a :class:`wtftc.lpv.design.Design`.
 
     theta_f (the model's second parameter, omega_n^2) becomes the unmeasured
@@ -785,7 +1084,7 @@ def design_pftc(cfg, turbine, surface):
     f_lo, f_hi = model.ranges[1]
     nominal = 1.0  # normalised end of the larger omega_n^2 = fault-free
     passive = cfg.passive
-    res = synthesize_pftc(plant, cfg.lyapunov, cfg.solver, passive, delta_nominal=nominal)
+    res = synthesize_pftc(plant, cfg.lyapunov, cfg.solver, passive, delta_nominal=nominal, progress=progress)
     if not res.has_solution:
         cause = {
             "infeasible": "the reliable specification asks for more than the controller can give: raise "

@@ -179,7 +179,21 @@ class LPVPassive(Frozen):
     init: Literal["X", "Y"] = Field(
         "X", description="which Lyapunov matrix the two-step method fixes first: (20) for X (paper) or (21) for Y"
     )
-    refine_iterations: int = Field(0, ge=0, le=100, description="extra alternating (X, Y) iterations; 0: paper's method")
+    method: Literal["two_step", "alternating", "sequential"] = Field(
+        "two_step", description="BMI method after the two steps: two_step (paper, no more solves), alternating "
+        "(fix Y, fix X, ...) or sequential (convex-concave steps on X*A^Delta*Y, each certified); docs/pftc.md"
+    )
+    refine_iterations: int = Field(
+        0, ge=0, le=100, description="solves after step 2 (alternating or sequential); must be 0 with two_step"
+    )
+    sequential_tau: float = Field(
+        1e-3, gt=0, le=1e3, description="method sequential: Young's weight tau relative to ||A^Delta||_2 [-]; "
+        "small lets X move and holds Y near the point; a step that fails is retried with 10x, twice (docs/pftc.md)"
+    )
+    retry: bool = Field(
+        True, description="retry a step that ends in a numerical failure with the other solver, then with "
+        "Clarabel's equilibration (rescaled data), before its status counts"
+    )
     robust: bool = Field(False, description="design for the fault as unmeasured Delta over the whole range (one gamma)")
     step1: Literal["necessary", "relaxation"] = Field(
         "necessary", description="step-1 matrix from the necessary condition (20)/(21) (paper) or the convex "
@@ -190,3 +204,14 @@ class LPVPassive(Frozen):
     centre_slack: float = Field(0.3, gt=0, le=10, description="kappa in (1 + kappa)*gamma_lower for centring [-]")
     centre_bound: float = Field(1e3, gt=0, le=1e8, description="R_c in t*I <= X <= R_c*I during centring [-] (scaled)")
     refine_tol: float = Field(1e-3, gt=0, lt=1, description="stop refining when gamma_n improves by less than this [-]")
+
+    @model_validator(mode="after")
+    def _check(self) -> LPVPassive:
+        if self.method == "two_step" and self.refine_iterations > 0:
+            raise ValueError(
+                f"refine_iterations = {self.refine_iterations} needs method: alternating or sequential "
+                "(two_step solves step 2 only); allowed methods: two_step, alternating, sequential"
+            )
+        if self.method != "two_step" and self.refine_iterations == 0:
+            raise ValueError(f"method: {self.method} needs refine_iterations >= 1 (the number of solves after step 2)")
+        return self

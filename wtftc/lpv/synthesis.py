@@ -75,6 +75,7 @@ __all__ = [
     "second_difference",
     "vertices",
     "build_problem",
+    "Linearisation",
     "synthesize",
     "solve_problem",
     "needs_theta_dot",
@@ -333,7 +334,7 @@ def transformed_closed_loop(
     V: SynthesisVariables,
     theta: Sequence[float],
     delta: Sequence[float],
-    Ah_delta: Sequence | None = None,
+    Ah_delta: Sequence | Callable | None = None,
 ):
     """The closed loop in the change of variables: the blocks of A_ (Scherer et al. 1997).
 
@@ -346,7 +347,8 @@ def transformed_closed_loop(
     the rate terms, and the eigenvalues of P^-1*A_ are those of the frozen closed
     loop. For the PFTC the controller is built on Delta = 0, so at Delta != 0 the
     block A^ gets the bilinear X*A^Delta*Y (or, in the convex relaxation,
-    free matrices ``Ah_delta``).
+    free matrices ``Ah_delta``; or a callable of theta giving the affine part
+    of X*A^Delta_j*Y around a point, :class:`Linearisation`).
 
     Returns
     -------
@@ -360,6 +362,8 @@ def transformed_closed_loop(
     Y = V.Yt(theta)
     Ah, Bh, Ch, Dh = V.hat(theta)
     a12 = Ah
+    if callable(Ah_delta):
+        Ah_delta = Ah_delta(theta)  # a linearisation of X*A^Delta_j*Y at this theta (Linearisation)
     if Ah_delta is not None:
         for d, Hj in zip(delta, Ah_delta, strict=True):
             if d != 0.0:
@@ -584,6 +588,92 @@ def _box_lmis(fn, plant: AffinePlant, mode: str, rate_vertices, margin: float, z
     return cons, sizes
 
 
+# --------------------------------------------------------------------------- PFTC: convex-concave bound
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """An inner convex bound of the PFTC's bilinear X*A^Delta*Y around a feasible point (X_k, Y_k).
+
+    With dX = X - X_k and dY(theta) = Y(theta) - Y_k(theta), exactly::
+
+        X*M*Y = X_k*M*Y + X*M*Y_k - X_k*M*Y_k + dX*M*dY,     M = sum_j Delta_j*A^Delta_j
+
+    The first three terms are affine in the unknowns (they replace the bilinear
+    term in :func:`transformed_closed_loop`). The remainder enters (19a) and the
+    pole disk as E_a*(dX*M*dY)*E_b' + (*), with E_a, E_b the block rows of A^ in
+    that matrix. With U = E_a*dX and W = E_b*(M*dY)', U*W' + W*U' <= tau*U*U' +
+    W*W'/tau for every tau > 0 (Young), so by a Schur complement::
+
+        [ F_lin   U         W      ]
+        [ U'      -I/tau    0      ]  <= -m*I   implies   F <= -m*I
+        [ W'      0         -tau*I ]
+
+    (:meth:`augment`). This is the convex-concave (sequential LMI) step of
+    Tran Dinh, Gumussoy, Michiels and Diehl (2012): every solution satisfies
+    the BMI itself, so it is certified as it stands, and (X_k, Y_k) with the
+    rest of its solution is feasible (dX = dY = 0), so gamma_n cannot increase
+    from one step to the next. The quadratic terms tau*U*U' + W*W'/tau act as
+    the proximal term that keeps the step near the point where the bound is
+    tight. ``tau`` = ||A^Delta||_2 weighs the X and the Y step alike
+    (||U*W'|| <= ||A^Delta||*||dX||*||dY||).
+
+    Parameters
+    ----------
+    X, Y : (P0, [P_i])
+        The Lyapunov pair at the point (scaled units of the plant).
+    tau : float
+        Young's weight [-].
+    """
+
+    X: tuple[np.ndarray, tuple[np.ndarray, ...]]
+    Y: tuple[np.ndarray, tuple[np.ndarray, ...]]
+    tau: float
+
+    @staticmethod
+    def at_point(plant: AffinePlant, X, Y, tau_scale: float = 1.0) -> Linearisation:
+        """The bound around (X, Y) = ((X0, [X_i]), (Y0, [Y_i])), tau = tau_scale*||A^Delta||_2."""
+        tau = tau_scale * max(float(np.linalg.norm(Aj, 2)) for Aj in plant.A_delta)
+
+        def pair(p):
+            c0, cs = p
+            cs = tuple(np.asarray(c, float) for c in cs) or tuple(np.zeros_like(c0) for _ in range(plant.n_theta))
+            return np.asarray(c0, float), cs
+
+        return Linearisation(pair(X), pair(Y), tau)
+
+    def _at(self, p, theta):
+        return p[0] + sum((t * c for t, c in zip(theta, p[1], strict=True) if t != 0.0), np.zeros_like(p[0]))
+
+    def affine_terms(self, plant: AffinePlant, V: SynthesisVariables):
+        """The callable of theta for ``Ah_delta``: the affine part of X*A^Delta_j*Y, one per Delta_j."""
+        def terms(theta):
+            Xk, Yk = self._at(self.X, theta), self._at(self.Y, theta)
+            X, Y = V.Xt(theta), V.Yt(theta)
+            return [Xk @ Aj @ Y + X @ Aj @ Yk - Xk @ Aj @ Yk for Aj in plant.A_delta]
+
+        return terms
+
+    def augment(self, F, plant: AffinePlant, V: SynthesisVariables, theta, delta, rows_a: int, rows_b: int,
+                scale: float = 1.0) -> cp.Expression:
+        """F_lin bordered by the remainder's Schur blocks (class docstring); ``rows_a``/``rows_b`` are the
+        first rows of the n-row blocks E_a, E_b; ``scale`` multiplies the remainder (1/r in the disk)."""
+        n = plant.n
+        N = F.shape[0]
+        M = sum((d * Aj for d, Aj in zip(delta, plant.A_delta, strict=True)), np.zeros((n, n)))
+        dX = V.Xt(theta) - self._at(self.X, theta)
+        MdY = scale * (M @ (V.Yt(theta) - self._at(self.Y, theta)))
+        Ea = np.zeros((N, n))
+        Ea[rows_a:rows_a + n] = np.eye(n)
+        Eb = np.zeros((N, n))
+        Eb[rows_b:rows_b + n] = np.eye(n)
+        U = Ea @ dX
+        W = Eb @ MdY.T
+        Z = np.zeros((n, n))
+        eye = np.eye(n)
+        return cp.bmat([[F, U, W], [U.T, -eye / self.tau, Z], [W.T, Z, -self.tau * eye]])  # Young's bound
+
+
 # --------------------------------------------------------------------------- problem
 
 
@@ -610,6 +700,7 @@ def build_problem(
     fixed_Y=None,
     objective: str = "gamma",
     relax_delta: bool = False,
+    linearisation: Linearisation | None = None,
 ) -> BuiltProblem:
     """Assemble the SDP of the module docstring.
 
@@ -630,12 +721,20 @@ def build_problem(
     relax_delta : bool
         PFTC relaxation: replace X*A^Delta_j*Y by free matrices (see :func:`lmi_19a`); the
         problem is then convex with X, Y, B^, C^, D^ independent of Delta.
+    linearisation : Linearisation, optional
+        PFTC convex-concave step: X*A^Delta*Y bounded around a feasible point
+        (:class:`Linearisation`); every solution satisfies the BMI itself.
     """
     V = make_variables(plant, structure, fixed_X=fixed_X, fixed_Y=fixed_Y)
     n_ = plant.n
+    if relax_delta and linearisation is not None:
+        raise ValueError("relax_delta and linearisation exclude each other")
     Ahd = (
         [cp.Variable((n_, n_), name=f"Ah_delta{j + 1}") for j in range(plant.n_delta)] if relax_delta else None
     )
+    lin = linearisation
+    if lin is not None:
+        Ahd = lin.affine_terms(plant, V)
     n = plant.n
     m = settings.margin
     R = settings.norm_bound
@@ -649,6 +748,8 @@ def build_problem(
     zero_rate = tuple(0.0 for _ in plant.theta_rate)
 
     def f19a(dv, gv):
+        if lin is not None:  # A^'s block row is the X row (0), its block column the Y one (n)
+            return lambda tv, rv: lin.augment(lmi_19a(plant, V, tv, rv, dv, gv, Ahd), plant, V, tv, dv, 0, n)
         return lambda tv, rv: lmi_19a(plant, V, tv, rv, dv, gv, Ahd)
 
     for dv in d_vertices:
@@ -659,7 +760,11 @@ def build_problem(
     if settings.pole_radius_rad_s is not None:
         for dv in d_vertices:
             def disk(tv, rv, dv=dv):
-                return lmi_pole_disk(plant, V, tv, dv, settings.pole_radius_rad_s, settings.pole_centre_rad_s, Ahd)
+                r = settings.pole_radius_rad_s
+                D = lmi_pole_disk(plant, V, tv, dv, r, settings.pole_centre_rad_s, Ahd)
+                if lin is not None:  # A_/r sits in rows 0:2n, columns 2n:4n; A^ at rows 0:n, columns 3n:4n
+                    D = lin.augment(D, plant, V, tv, dv, 0, 3 * n, 1.0 / r)
+                return D
             c, sz = _box_lmis(disk, plant, settings.multiconvexity, [zero_rate], m, zero_rate)  # pole disk
             cons += c
             sizes += sz
@@ -817,8 +922,12 @@ def synthesize(
     gamma: Callable | None = None,
     fixed_X=None,
     fixed_Y=None,
+    linearisation: Linearisation | None = None,
 ) -> SynthesisResult:
     """Minimise gamma subject to Theorem 2 at all vertices; optionally re-solve for conditioning.
+
+    ``linearisation`` (PFTC, :class:`Linearisation`): the convex-concave step
+    around a feasible point; its solution satisfies the BMI itself.
 
     The conditioning re-solve fixes gamma at (1 + delta)*gamma* (the back-off),
     bounds X, Y <= R_c*I and maximises t in [[X, t*I], [t*I, Y]] >= m*I
@@ -834,7 +943,8 @@ def synthesize(
     """
     structure = structure or LyapunovStructure()
     settings = settings or SynthesisSettings()
-    built = build_problem(plant, structure, settings, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y)
+    built = build_problem(plant, structure, settings, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y,
+                          linearisation=linearisation)
     info = solve_problem(built, settings)
     solves = [info]
     has = info.status in ("optimal", "optimal_inaccurate")
@@ -850,7 +960,7 @@ def synthesize(
         structure, settings, info.status, g_opt, g_opt, vals, solves, built.lmi_sizes,
         cond_IXY=c0, cond_IXY_before=c0, needs_theta_dot=needs_theta_dot(structure),
     )
-    if settings.conditioning_resolve:
+    if settings.conditioning_resolve and linearisation is None:  # the PFTC reconditions with X or Y fixed
         result = recondition(plant, structure, settings, result, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y)
     return result
 

@@ -1,0 +1,50 @@
+# The PFTC shipped before issue 12, kept as a named variant: gamma_f = 3 and the paper's two-step method.
+# gamma_f / gamma_AFTC = 3.9 against the paper's 1.8, so the faulty end is much looser than the paper's spec.
+# passive fault-tolerant LPV controller, scheduled on the estimated wind only; the fault is unmeasured (paper Sec. III-D)
+# weights, scheduling, lyapunov, solver and scaling are IDENTICAL to aftc.yaml (paper: same performance
+# specification for a direct comparison); tests/test_pftc.py::test_pftc_spec_equals_aftc_spec checks it
+name: pftc_gf3
+type: lpv
+fault_tolerance: passive
+weights:                           # paper Fig. 4, (25)-(27); values: design NOTES 3-4
+  k_S: 1.0                         # W_S = k_S/(s + eps_S) [-]; LPV engineer: crossover ~2.5 rad/s, PM 56 deg, GM 12 dB (docs/lpv.md)
+  eps_S: 0.01                      # [rad/s]
+  k_M: 0.2                         # W_M gain [1/deg] on beta_ref; LPV engineer (docs/lpv.md)
+  omega_3p: null                   # [rad/s]; null = 3 * omega_r,nom
+  disturbance_gain_m_s: 1.0        # W_D gain [m/s]
+  noise_omega_g: 0.016             # [rad/s]; the sensor std (paper II-E), NOTES 3
+  noise_omega_r: 0.025             # [rad/s]
+  noise_beta_deg: 0.2              # [deg]
+scheduling:                        # paper Sec. III-A
+  wind_range_m_s: [18.0, 25.0]     # [m/s]
+  wind_rate_m_s2: [-2.0, 2.0]      # [m/s^2]
+  fault_range: [32.8329, 123.4321] # omega_n^2 [rad^2/s^2] = [5.73^2, 11.11^2]
+  fault_rate: [0.0, 0.0]           # [rad^2/s^3]
+lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works best
+solver:
+  name: clarabel
+  options: {}
+  norm_bound: 1.0e4
+  pole_radius_rad_s: 150.0          # closed-loop poles in |s| < 150 rad/s: below half the 100 Hz Nyquist rate,
+                                    # pi/(2*0.01 s) = 157 rad/s, so the controller can run at 100 Hz (docs/lpv.md)
+  conditioning_resolve: true        # then re-solve at gamma = 1.03*gamma_opt for a well-conditioned I - X*Y
+  conditioning_slack: 0.03          # [-] the gamma back-off of that re-solve
+scaling:                           # per-unit state scaling, design NOTES 4
+  omega_r: 0.01                    # [rad/s]
+  omega_g: 1.0                     # [rad/s]
+  theta_delta: 4.0e-5              # [rad]
+  beta_deg: 1.0                    # [deg]
+  beta_dot_deg_s: 5.0              # [deg/s]
+  weight_states: 1.0               # [-]
+runtime:
+  wind_source: estimator
+  fault_source: estimator
+  discretization: tustin
+passive:                           # used by the PFTC only (docs/pftc.md, "Shared spec")
+  gamma_f: 3.0                     # [-] the value shipped before issue 12: "the smallest of {1, 2.3, 3} that certifies"
+                                   # by the two-step method; most failures below it were solver errors
+                                   # (docs/pftc.md, "gamma_f bracket")
+  init: Y                          # fix Y from step 1 ((21)/relaxation); init X fails in step 2 on this spec
+  step1: relaxation                # step-1 matrix from the convex relaxation of (19) (X*A^Delta*Y free)
+  refine_iterations: 0
+  robust: false
