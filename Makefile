@@ -50,7 +50,7 @@ table1: $(STAMP)
 	$(BIN)/wtftc simulate --study table1
 	$(BIN)/wtftc table --study table1
 	$(BIN)/wtftc simulate --study table1_seeds
-	$(BIN)/wtftc table --study table1_seeds
+	$(BIN)/wtftc table --study table1_seeds --gamma
 	$(BIN)/wtftc simulate --study constant_winds
 	$(BIN)/wtftc simulate --study discretization
 	$(BIN)/wtftc table --study discretization

@@ -13,7 +13,7 @@ from wtftc import cli
 from wtftc.errors import ConfigError, NotYetImplemented
 
 runner = CliRunner()
-COMMANDS = ["validate", "config", "synthesize", "simulate", "verify", "tune", "table", "plot"]
+COMMANDS = ["validate", "config", "synthesize", "simulate", "verify", "tune", "table", "plot", "bracket"]
 
 
 def test_help_lists_every_command():
@@ -112,3 +112,16 @@ def test_verify_takes_a_controller_name(tmp_path, monkeypatch):
     r = CliRunner().invoke(app, ["verify", "aftc_oracle", "--no-tightness"])
     assert r.exit_code == 0, r.output
     assert seen == [target]
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["bracket", "aftc"], "not a passive LPV controller"),
+    (["bracket", "no_such_controller"], "no_such_controller"),
+    (["bracket", "pftc", "--method", "newton"], "newton"),
+    (["bracket", "pftc", "--method", "two_step", "--iterations", "2"], "needs method: alternating or sequential"),
+])
+def test_bracket_refuses_bad_input_with_exit_2(args, needle, tmp_path):
+    res = runner.invoke(cli.app, [*args, "--out", str(tmp_path / "b")])
+    assert res.exit_code == 2, res.output
+    assert needle in res.output and "Traceback" not in res.output
+    assert not (tmp_path / "b").exists()  # nothing written

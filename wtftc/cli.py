@@ -572,7 +572,15 @@ def bracket(
         update["method"] = method.value
     if iterations is not None:
         update["refine_iterations"] = iterations
-    passive = type(cfg.passive).model_validate({**cfg.passive.model_dump(), **update})
+    from pydantic import ValidationError
+
+    from wtftc.errors import UsageError
+
+    try:
+        passive = type(cfg.passive).model_validate({**cfg.passive.model_dump(), **update})
+    except ValidationError as exc:
+        why = "; ".join(e["msg"].removeprefix("Value error, ") for e in exc.errors())
+        raise UsageError(f"--method/--iterations with {controller}'s passive block: {why}") from None
     out.mkdir(parents=True, exist_ok=True)
     n_max = max_points + 2
     with _Waiting(f"bracket {controller}: robust relaxation, then up to {n_max} designs "
@@ -844,12 +852,49 @@ def _print_metrics_table(rows: list[dict]) -> None:
     typer.echo(tabulate(table_rows, headers=[c[1] for c in cols], tablefmt="simple"))
 
 
+def _gamma_table(study: str, folder: Path) -> None:
+    import json
+
+    import h5py
+
+    from wtftc.cache import stable_path
+    from wtftc.config import load_controller, load_study
+    from wtftc.report import gamma_metrics_markdown, gamma_metrics_table, load_metrics
+
+    df = load_metrics(folder)
+    turbine = load_study(study).turbine if not Path(study).is_dir() else None
+    gammas = {}
+    for name in dict.fromkeys(df["controller"]):
+        cfg = load_controller(name)
+        if getattr(cfg, "type", None) != "lpv":
+            continue
+        base = cfg.synthesis_of or name
+        path = stable_path(base, None, turbine)
+        if not path.exists():
+            raise FileNotFoundError(2, f"no synthesised controller for '{name}' (run wtftc synthesize)", str(path))
+        with h5py.File(path, "r") as f:
+            g = float(f.attrs["gamma"])
+            gf = float(f.attrs["gamma_f"]) if "gamma_f" in f.attrs else g
+            rec = json.loads(f.attrs["pftc"]) if "pftc" in f.attrs else {}
+        gammas[name] = {"gamma_n": g, "gamma_f": gf, "method": rec.get("method", "convex (AFTC)")}
+    tab = gamma_metrics_table(df, gammas)
+    tab.to_csv(folder / "gamma_table.csv", index=False)
+    md = gamma_metrics_markdown(tab)
+    (folder / "gamma_table.md").write_text(md)
+    typer.echo(md)
+    _err(f"wtftc: wrote {folder / 'gamma_table.md'} and {folder / 'gamma_table.csv'}")
+
+
 @app.command()
 @_handled
 def table(
     study: Annotated[str, typer.Option(help="Study name or YAML path.")] = "table1",
     partial: Annotated[
         bool, typer.Option(help="Build the table even if some cases of the study are not finished.")
+    ] = False,
+    gamma: Annotated[
+        bool, typer.Option(help="Also the certified gamma_n / gamma_f of each LPV controller next to its "
+                                "absolute metrics (mean +- 95 % CI): gamma_table.md/.csv (issue 12).")
     ] = False,
 ) -> None:
     """Rebuild the study's normalised table (paper Table I) from stored results; print it.
@@ -871,6 +916,8 @@ def table(
     loc = study_location(study)
     if not Path(study).is_dir():
         _check_complete(loc.path, study, partial)
+    if gamma:
+        _gamma_table(study, loc.path)
     labels = diagnosis_labels(study)
     if labels is not None:  # a study with diagnosis errors gets one row per scenario (issue 7)
         dtab = build_diagnosis_table(load_metrics(loc.path), labels, normalize=loc.normalize)

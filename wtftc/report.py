@@ -444,3 +444,54 @@ def pi_notes(study_dir: Path, tab: Table1) -> list[str]:
         notes.append(f"claim 3 (the PI degrades badly at 15 %), {name}: 15 % / 7 % = {e:.2f}x int e^2 and {b:.2f}x "
                      f"int beta_dot^2 (paper's PI: {1.79 / 1.59:.2f}x and {10.71 / 1.17:.2f}x)")
     return notes
+
+
+def gamma_metrics_table(df: pd.DataFrame, gammas: dict[str, dict]) -> pd.DataFrame:
+    """Certified H-infinity bounds next to the nonlinear metrics, per controller (issue 12).
+
+    ``df``: a study's metrics (:func:`load_metrics`); ``gammas``: controller name ->
+    {"gamma_n", "gamma_f", "method"} of its synthesised file (LPV controllers only;
+    others get no bound). One row per controller: gamma_n and gamma_f [-], and at each
+    air content the mean and 95 % CI over seeds of int e^2 [rad^2/s] and int beta_dot^2
+    [deg^2/s] with the number of seeds.
+    """
+    ok = df[df["status"] == "ok"] if "status" in df.columns else df
+    rows = []
+    for c in dict.fromkeys(ok["controller"]):
+        g = gammas.get(c, {})
+        row = {"controller": c, "gamma_n": g.get("gamma_n", math.nan), "gamma_f": g.get("gamma_f", math.nan),
+               "method": g.get("method", "")}
+        for air, sub in ok[ok["controller"] == c].groupby("air_content_pct"):
+            for m, col in (("e2", "ise_omega_g"), ("bd2", "ise_beta_dot")):
+                x = sub[col].to_numpy(dtype=float)
+                row[f"{m}_{air:g}"] = float(np.mean(x))
+                row[f"{m}_{air:g}_ci95"] = _ci95(x)
+            row[f"n_{air:g}"] = int(len(sub))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def gamma_metrics_markdown(tab: pd.DataFrame) -> str:
+    """:func:`gamma_metrics_table` as Markdown."""
+    airs = sorted({float(k.split("_")[1]) for k in tab.columns if k.startswith("e2_") and not k.endswith("ci95")})
+
+    def cell(r, key):
+        v, ci = r.get(key, math.nan), r.get(f"{key}_ci95", math.nan)
+        if not np.isfinite(v):
+            return ""
+        return f"{v:.4g}" + (f" +- {ci:.2g}" if np.isfinite(ci) else "")
+
+    head = ["controller", "gamma_n", "gamma_f", "method"]
+    for a in airs:
+        head += [f"int e^2, {a:g} %", f"int beta_dot^2, {a:g} %"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, r in tab.iterrows():
+        cells = [r["controller"], "" if not np.isfinite(r["gamma_n"]) else f"{r['gamma_n']:.4f}",
+                 "" if not np.isfinite(r["gamma_f"]) else f"{r['gamma_f']:.4f}", r["method"]]
+        for a in airs:
+            cells += [cell(r, f"e2_{a:g}"), cell(r, f"bd2_{a:g}")]
+        lines.append("| " + " | ".join(cells) + " |")
+    n = sorted({int(r[k]) for _, r in tab.iterrows() for k in tab.columns if k.startswith("n_") and np.isfinite(r[k])})
+    return ("Certified bounds [-] and 5000 s metrics (mean +- 95 % CI over "
+            f"{'/'.join(map(str, n))} seeds; int e^2 [rad^2/s], int beta_dot^2 [deg^2/s]).\n\n"
+            + "\n".join(lines) + "\n")

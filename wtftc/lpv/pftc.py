@@ -801,8 +801,11 @@ def synthesize_pftc(
 
     preferred = [settings]  # a retry that worked starts the next solves (the same solver keeps working)
 
-    def run(fn, start_only: bool = False) -> PFTCStep:
+    def run(fn, start_only: bool = False, rename: tuple[str, str] | None = None) -> PFTCStep:
         attempts = with_retries(fn, preferred[0], retry, accept_inaccurate=start_only)
+        if rename is not None:  # the robust start's steps carry their role in their kind
+            for a in attempts:
+                a.kind = a.kind.replace(rename[0], rename[1], 1)
         steps.extend(attempts)
         if progress is not None:
             for a in attempts:
@@ -852,13 +855,12 @@ def synthesize_pftc(
         # no reliable start: the robust two-step, then robust convex-concave steps down to gamma <= gamma_f
         robust_start = True
         phase_rule = _gamma_rule(d_n, d_f, passive.model_copy(update={"robust": True}))
-        rel = run(lambda s: solve_relaxation(plant, structure, s, gamma=phase_rule), start_only=True)
-        rel.kind = rel.kind.replace("relaxation", "relaxation-robust", 1)
+        rel = run(lambda s: solve_relaxation(plant, structure, s, gamma=phase_rule), start_only=True,
+                  rename=("relaxation", "relaxation-robust"))
         if rel.has_solution:
             value = _pair(rel.values, fixed)
             step = run(lambda s: solve_fixed(plant, structure, s, fixed=fixed, value=value, gamma=phase_rule),
-                       start_only=True)
-            step.kind = step.kind.replace(f"fixed-{fixed}", f"fixed-{fixed}-robust", 1)
+                       start_only=True, rename=(f"fixed-{fixed}", f"fixed-{fixed}-robust"))
     if not step.has_solution:
         return done(step.status, float("nan"), None, msg=f"step 2 ((19) with {fixed} fixed) returned {step.status}")
     best = step
