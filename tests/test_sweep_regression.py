@@ -84,6 +84,24 @@ def ci_metrics(tmp_path_factory):
     return df
 
 
+@pytest.fixture(scope="module")
+def table1_cases(tmp_path_factory):
+    """The paper's claims are about Table I: its 5000 s cases (study table1, root seed 2010) for the
+    AFTC, the PFTC and the reference PI, about 40 s. Same seeds as `make table1`, so the same numbers."""
+    from wtftc.config import load_study
+
+    st = load_study("table1")
+    ctrl = {name: load_controller(name) for name in ("aftc", "pftc", "reference")}
+    plan = plan_sweep(
+        study=st.name, turbine=st.turbine, scenarios={n: load_scenario(n) for n in ("nominal7", "fault15")},
+        controllers=ctrl, seeds=1, root_entropy=st.root_seed, duration=st.duration,
+        out_dir=tmp_path_factory.mktemp("table1"),
+    )
+    summary = run_sweep(plan, SerialExecutor())
+    assert summary.failed == 0
+    return pd.DataFrame(summary.rows)
+
+
 def test_ci_metrics_match_the_baseline(ci_metrics):
     cols = ["case_id", "status", *METRICS]
     got = ci_metrics[cols].set_index("case_id").sort_index()
@@ -146,27 +164,24 @@ def _lpv(df):
 
 
 @pytest.mark.paper
-def test_paper_claim1_aftc_tracks_better_than_the_pftc_and_both_better_than_the_pi(ci_metrics):
+def test_paper_claim1_aftc_tracks_better_than_the_pftc_and_both_better_than_the_pi(table1_cases):
     """Paper claim 1: AFTC < PFTC < PI on int e^2 at 7 % and 15 % (Table I: 1.00 < 1.18 < 1.59 and
-    1.19 < 1.29 < 1.79).
+    1.19 < 1.29 < 1.79), on our Table I's own cases (5000 s, its seed).
 
-    With the implementable controllers (issue 11) and the rule-tuned PI (issue 14) it holds over
-    5000 s and five seeds (PFTC/AFTC 1.14 +- 0.02 at 7 %, 1.47 at 15 %; README, Results), and in this
-    300 s study. Before issue 11 the two LPV controllers tied within about 1 %.
+    With the PFTC at the paper's ratio (issue 12) it holds there (README, Results). In the 300 s CI
+    study it does not at 15 %: the PFTC's mean int e^2 over its 2 seeds is 16.78 against the AFTC's
+    17.08 (1.8 % lower), so the claim is checked on the cases it is about.
     """
-    df = ci_metrics
+    df = table1_cases
     _lpv(df)
     for s in ("nominal7", "fault15"):
         a, p, r = (_mean(df, c, s, "ise_omega_g") for c in ("aftc", "pftc", "reference"))
-        assert a < p < r, s
+        assert a < p < r, (s, a, p, r)
 
 
 @pytest.mark.paper
-def test_paper_claim2_pftc_uses_less_pitch_than_the_aftc_at_7_percent(ci_metrics):
-    """Paper claim 2 (Table I, 7 %: PFTC 0.94 vs AFTC 1.00 on int beta_dot^2).
-
-    It holds here clearly: 0.65 +- 0.01 over 5000 s and five seeds (it was 0.98 before issue 11).
-    """
-    df = ci_metrics
+def test_paper_claim2_pftc_uses_less_pitch_than_the_aftc_at_7_percent(table1_cases):
+    """Paper claim 2 (Table I, 7 %: PFTC 0.94 vs AFTC 1.00 on int beta_dot^2), on Table I's case."""
+    df = table1_cases
     _lpv(df)
     assert _mean(df, "pftc", "nominal7", "ise_beta_dot") < _mean(df, "aftc", "nominal7", "ise_beta_dot")

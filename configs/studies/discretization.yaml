@@ -4,7 +4,7 @@
 name: discretization
 description: "AFTC and PFTC, Tustin vs ZOH at run time, Table I seed and length"
 turbine: sloth2010
-controllers: [aftc, aftc_zoh, pftc, pftc_zoh]
+controllers: [aftc, aftc_zoh, pftc, pftc_zoh, pftc_robust, pftc_robust_zoh]   # pftc_robust: issue 12
 scenarios: [nominal7, fault15]
 seeds: 1
 root_seed: 2010                    # the Table I seed
