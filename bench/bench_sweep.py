@@ -24,6 +24,9 @@ import tempfile
 import time
 from pathlib import Path
 
+#: The results root: the checkout, whose results/controllers/ holds the synthesised controllers.
+RESULTS_ROOT = Path(__file__).resolve().parent.parent
+
 
 def _plan(out: Path, n_cases: int, duration: float):
     from wtftc.config import ReferenceControllerConfig, load_scenario
@@ -37,7 +40,7 @@ def _plan(out: Path, n_cases: int, duration: float):
     scen = {"nominal7": load_scenario("nominal7"), "fault15": load_scenario("fault15")}
     seeds = max(1, math.ceil(n_cases / 4))
     return plan_sweep(study="bench", turbine=Turbine(), scenarios=scen, controllers=ctrl, seeds=seeds,
-                      root_entropy=2010, duration=duration, out_dir=out)
+                      root_entropy=2010, duration=duration, out_dir=out, root=RESULTS_ROOT)
 
 
 def _timed(out: Path, n_cases: int, duration: float, jobs: int) -> tuple[float, int, list[dict]]:

@@ -28,8 +28,7 @@ def _one(cfg, tb, surf, solver):
 
 
 def run() -> list[dict]:
-    from wtftc.config import load_controller
-    from wtftc.lpv.cli_support import default_turbine
+    from wtftc.config import default_turbine, load_controller
     from wtftc.turbine.aero import load_surface
 
     cfg = load_controller("aftc")

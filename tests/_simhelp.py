@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from wtftc.control.interface import KIND_CONSTANT, ControllerSpec
 from wtftc.control.pi import reference_pi
 from wtftc.params import Measurement, Scenario, Tower, Turbine, Wind
-from wtftc.sim.interface import KIND_CONSTANT, ControllerSpec
 from wtftc.turbine.aero import load_surface
 from wtftc.turbine.operating_point import operating_point
 
@@ -29,3 +31,8 @@ def constant(beta: float | tuple[float, float, float], torque: float) -> Control
 def calm(v: float, duration: float, **kw) -> Scenario:
     wind = Wind(mean={"kind": "constant", "speed": v}, turbulence_intensity=0.0, shear=False, tower_shadow=False, **kw)
     return Scenario(duration=duration, wind=wind)
+
+
+#: The results root of the test runs: the checkout, whose ``results/controllers/`` holds the
+#: synthesised controllers (``make synthesize``; a test that needs one builds it there).
+RESULTS_ROOT = Path(__file__).resolve().parent.parent

@@ -17,12 +17,13 @@ import h5py
 import numpy as np
 import pytest
 from _doctest_help import run_doctests
+from _simhelp import RESULTS_ROOT
 
 import wtftc
-from wtftc.cache import cache_key, write_controller
-from wtftc.config import load_controller
-from wtftc.lpv.cli_support import default_turbine
+from wtftc.cache import cache_key
+from wtftc.config import default_turbine, load_controller
 from wtftc.lpv.design import design_controller
+from wtftc.lpv.store import write_controller
 from wtftc.lpv.verify import closed_loop
 from wtftc.turbine.aero import load_surface
 
@@ -110,7 +111,7 @@ def test_pi_margins_match_an_independent_loop_computation():
     tb = wtftc.load_study("table1").turbine
     cfg = load_controller("reference")
     surf = load_surface(tb.aerodynamics)
-    entries = [e for e in analysis_controllers(["reference"])]
+    entries = [e for e in analysis_controllers(["reference"], root=RESULTS_ROOT)]
     df = margins_table(entries, tb, winds=[18.0, 25.0])
     for air, v in ((7.0, 18.0), (15.0, 25.0)):
         op = operating_point(v, tb, surf)

@@ -94,7 +94,7 @@ def test_verify_takes_a_controller_name(tmp_path, monkeypatch):
     from typer.testing import CliRunner
 
     import wtftc.cache
-    import wtftc.lpv.cli_support as cs
+    import wtftc.commands as cs
     from wtftc.cli import app
 
     monkeypatch.chdir(tmp_path)
@@ -105,7 +105,7 @@ def test_verify_takes_a_controller_name(tmp_path, monkeypatch):
     r = CliRunner().invoke(app, ["verify", "aftc_oracle"])  # an alias: its target's file, not there yet
     assert r.exit_code == 2 and "results/controllers/aftc.h5" in r.output and "wtftc synthesize" in r.output
     seen = []
-    target = wtftc.cache.stable_path("aftc")
+    target = wtftc.cache.stable_path("aftc", tmp_path)
     target.parent.mkdir(parents=True)
     target.write_bytes(b"")
     monkeypatch.setattr(cs, "verify_lines", lambda file, **kw: (seen.append(file), (True, ["ok"]))[1])

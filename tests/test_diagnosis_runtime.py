@@ -15,14 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _simhelp import RESULTS_ROOT
 
 from wtftc.cache import cache_key
-from wtftc.config import load_controller, load_scenario, load_turbine
-from wtftc.control.factory import build_controller
-from wtftc.control.lpv_runtime import lpv_step, synthesis_config
-from wtftc.errors import ConfigError
-from wtftc.params import DiagnosisError
-from wtftc.sim.interface import (
+from wtftc.config import load_controller, load_scenario, load_turbine, synthesis_config
+from wtftc.control.interface import (
     N_U,
     N_Y,
     Y_BETA1,
@@ -32,6 +29,10 @@ from wtftc.sim.interface import (
     Y_TS,
     Y_V_TRUE,
 )
+from wtftc.control.lpv_runtime import lpv_step
+from wtftc.errors import ConfigError
+from wtftc.params import DiagnosisError
+from wtftc.sim.factory import build_controller
 from wtftc.turbine.aero import load_surface
 from wtftc.turbine.operating_point import operating_point
 
@@ -100,8 +101,8 @@ def test_synthesis_of_rejects_synthesis_settings(tmp_path):
 
 
 def test_oracle_spec_uses_the_aftc_file(aftc, oracle):
-    a = build_controller(aftc, TURBINE, _scenario(None))
-    o = build_controller(oracle, TURBINE, _scenario(None))
+    a = build_controller(aftc, TURBINE, _scenario(None), root=RESULTS_ROOT)
+    o = build_controller(oracle, TURBINE, _scenario(None), root=RESULTS_ROOT)
     assert o.info["file"] == a.info["file"] and o.info["synthesis_of"] == "aftc"
     assert o.info["fault_source"] == "oracle" and a.info["fault_source"] == "estimator"
     assert o.params.shape == a.params.shape  # the fault estimator is packed with the oracle too
@@ -109,7 +110,7 @@ def test_oracle_spec_uses_the_aftc_file(aftc, oracle):
 
 
 def test_no_error_oracle_and_the_estimator_runs(oracle):
-    spec = build_controller(oracle, TURBINE, _scenario(None))
+    spec = build_controller(oracle, TURBINE, _scenario(None), root=RESULTS_ROOT)
     assert spec.info["diagnosis_error"] == "none"
     seen, state = _run_steps(spec, 200, TH0)
     np.testing.assert_array_equal(seen, TH0)
@@ -121,10 +122,10 @@ def test_no_error_oracle_and_the_estimator_runs(oracle):
 def test_false_alarm_reaches_the_controller(name):
     cfg = load_controller(name)  # oracle, estimator source (a runtime copy would change the cache key)
     err = DiagnosisError(kind="false_alarm", reported_air_content_pct=15.0, t_s=1.0)
-    spec = build_controller(cfg, TURBINE, _scenario(err))
+    spec = build_controller(cfg, TURBINE, _scenario(err), root=RESULTS_ROOT)
     assert spec.info["diagnosis_error"] == "false_alarm"
     seen, _ = _run_steps(spec, 200, TH0)
-    clean, _ = _run_steps(build_controller(cfg, TURBINE, _scenario(None)), 200, TH0)
+    clean, _ = _run_steps(build_controller(cfg, TURBINE, _scenario(None), root=RESULTS_ROOT), 200, TH0)
     np.testing.assert_allclose(seen[100:], THHA, rtol=1e-12)  # from t_s = 1 s on: 15 % reported
     np.testing.assert_array_equal(seen[:100], clean[:100])  # before t_s: the source itself
     assert np.all(np.abs(clean[100:] - THHA) > 1.0)
@@ -133,13 +134,13 @@ def test_false_alarm_reaches_the_controller(name):
 
 
 def test_bias_stuck_and_delay_reach_the_controller(oracle):
-    bias = build_controller(oracle, TURBINE, _scenario(DiagnosisError(kind="bias", bias_fraction=-0.5)))
+    bias = build_controller(oracle, TURBINE, _scenario(DiagnosisError(kind="bias", bias_fraction=-0.5)), root=RESULTS_ROOT)
     seen, _ = _run_steps(bias, 50, TH0)
     np.testing.assert_allclose(seen, 0.5 * TH0)  # 61.7, inside the synthesis range
-    stuck = build_controller(oracle, TURBINE, _scenario(DiagnosisError(kind="stuck", stuck_at="fault_free")))
+    stuck = build_controller(oracle, TURBINE, _scenario(DiagnosisError(kind="stuck", stuck_at="fault_free")), root=RESULTS_ROOT)
     seen, _ = _run_steps(stuck, 50, THHA)
     np.testing.assert_array_equal(seen, TH0)  # the truth is 15 %; the controller sees fault-free
-    delay = build_controller(oracle, TURBINE, _scenario(DiagnosisError(kind="delay", delay_s=0.5)))
+    delay = build_controller(oracle, TURBINE, _scenario(DiagnosisError(kind="delay", delay_s=0.5)), root=RESULTS_ROOT)
     seen, _ = _run_steps(delay, 150, THHA)
     np.testing.assert_array_equal(seen[:50], TH0)  # 50 samples late, fault-free before
     np.testing.assert_array_equal(seen[50:], THHA)
@@ -154,7 +155,7 @@ def test_diagnosis_error_changes_the_closed_loop(oracle):
     runs = []
     for e in (None, err):
         sc = _scenario(e)
-        r = simulate(TURBINE, sc, build_controller(oracle, TURBINE, sc), seed=3, duration=15.0, decimation=1)
+        r = simulate(TURBINE, sc, build_controller(oracle, TURBINE, sc, root=RESULTS_ROOT), seed=3, duration=15.0, decimation=1)
         assert r.status == "ok"
         runs.append(r)
     a, b = runs

@@ -18,6 +18,7 @@ import time
 import numba as nb
 import numpy as np
 import pytest
+from _simhelp import RESULTS_ROOT
 
 from wtftc.control.fault_estimator import (
     FaultEstimatorSettings,
@@ -359,12 +360,12 @@ def test_cost_per_step_fits_the_simulation_budget():
 
 def _pi_run(scenario_name: str, duration: float, seed: int = 1):
     from wtftc.config import load_controller, load_scenario, load_turbine
-    from wtftc.control.factory import build_controller
+    from wtftc.sim.factory import build_controller
     from wtftc.sim.kernel import simulate
 
     tb = load_turbine("sloth2010")
     sc = load_scenario(scenario_name)
-    spec = build_controller(load_controller("reference"), tb, sc)
+    spec = build_controller(load_controller("reference"), tb, sc, root=RESULTS_ROOT)
     # decimation 1: the full-rate measured pitch and the references the PI sent
     r = simulate(tb, sc, spec, seed=seed, duration=duration, decimation=1)
     assert r.ok, r.reason

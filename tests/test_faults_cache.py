@@ -23,9 +23,9 @@ from typer.testing import CliRunner
 
 import wtftc.lpv.design as design_mod
 from wtftc import cli
-from wtftc.cache import CacheError, CacheWarning, check_file, ensure_controller, stable_path
-from wtftc.config import load_controller, load_turbine
-from wtftc.lpv.cli_support import default_turbine
+from wtftc.cache import ensure_controller, stable_path
+from wtftc.config import default_turbine, load_controller, load_turbine
+from wtftc.lpv.store import CacheError, CacheWarning, check_file
 
 runner = CliRunner()
 
@@ -147,7 +147,7 @@ def test_stable_path_never_leaves_its_folder(name):
     from wtftc.errors import ConfigError
 
     with pytest.raises(ConfigError, match="unsafe name"):
-        stable_path(name)
+        stable_path(name, Path("."))
 
 
 def test_a_failing_command_exit_is_passed_through_not_an_internal_error(capsys):

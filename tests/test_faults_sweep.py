@@ -18,6 +18,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
+from _simhelp import RESULTS_ROOT
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
@@ -45,7 +46,7 @@ SHORT = "2"
 def _plan(out, *, duration=2.0, study="t", controllers=None, seeds=1):
     ctrl = controllers or {"reference": ReferenceControllerConfig()}
     return plan_sweep(study=study, turbine=Turbine(), scenarios={"nominal7": load_scenario("nominal7")},
-                      controllers=ctrl, seeds=seeds, root_entropy=7, duration=duration, out_dir=out)
+                      controllers=ctrl, seeds=seeds, root_entropy=7, duration=duration, out_dir=out, root=RESULTS_ROOT)
 
 
 def _env():
@@ -72,7 +73,7 @@ def in_tmp(tmp_path, monkeypatch):
 def test_a_file_named_like_a_shipped_controller_is_rejected(in_tmp):
     (in_tmp / "ref.yaml").write_text("name: reference\ntype: reference\nkp: 6.0\n")
     with pytest.raises(ConfigError, match="named 'reference', like another controller"):
-        plan_from_config(scenarios=["nominal7"], controllers=["reference", str(in_tmp / "ref.yaml")], duration=1.0)
+        plan_from_config(scenarios=["nominal7"], controllers=["reference", str(in_tmp / "ref.yaml")], duration=1.0, root=RESULTS_ROOT)
     res = runner.invoke(cli.app, ["simulate", "--scenario", "nominal7", "--controller",
                                   f"reference,{in_tmp / 'ref.yaml'}", "--duration", "1"])
     assert res.exit_code == 2 and "--controller:" in res.output, res.output
@@ -100,9 +101,9 @@ def test_a_sweep_that_cannot_fit_in_memory_is_refused_up_front(tmp_path):
     with pytest.raises(ConfigError, match=r"duration: .* needs about .*limit: at most"):
         check_resources(plan, 1, memory=1e6)
     with pytest.raises(ConfigError, match="--duration: too long"):
-        plan_from_config(scenarios=["nominal7"], controllers=["reference"], duration=1e9)
+        plan_from_config(scenarios=["nominal7"], controllers=["reference"], duration=1e9, root=RESULTS_ROOT)
     with pytest.raises(ConfigError, match="--seeds: out of range"):
-        plan_from_config(scenarios=["nominal7"], controllers=["reference"], duration=1.0, seeds=10**30)
+        plan_from_config(scenarios=["nominal7"], controllers=["reference"], duration=1.0, seeds=10**30, root=RESULTS_ROOT)
     assert not (tmp_path / "o").exists()
 
 
@@ -181,7 +182,7 @@ def test_table_of_an_incomplete_study_says_so_and_exits_2(tmp_path, monkeypatch)
                                                                "fault15": load_scenario("fault15")},
                       controllers={"aftc": ReferenceControllerConfig(name="aftc"),
                                    "reference": ReferenceControllerConfig()},
-                      seeds=1, root_entropy=7, duration=2.0, out_dir=out)
+                      seeds=1, root_entropy=7, duration=2.0, out_dir=out, root=RESULTS_ROOT)
     run_sweep(plan)
     res = runner.invoke(cli.app, ["table", "--study", str(out)])
     assert res.exit_code == 0, res.output
@@ -275,7 +276,7 @@ def test_table_repairs_a_damaged_metrics_csv_from_the_records(tmp_path, monkeypa
     plan = plan_sweep(study="t", turbine=Turbine(), scenarios={"nominal7": load_scenario("nominal7"),
                                                                "fault15": load_scenario("fault15")},
                       controllers={"aftc": ReferenceControllerConfig(name="aftc")},
-                      seeds=1, root_entropy=7, duration=2.0, out_dir=out)
+                      seeds=1, root_entropy=7, duration=2.0, out_dir=out, root=RESULTS_ROOT)
     run_sweep(plan)
     good = (out / "metrics.csv").read_bytes()
     (out / "metrics.csv").write_bytes(os.urandom(400))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from _simhelp import QUIET as QUIET_TURBINE
-from _simhelp import SURF, TURBINE, calm, constant, pi_for
+from _simhelp import RESULTS_ROOT, SURF, TURBINE, calm, constant, pi_for
 
 from wtftc.control.pi import reference_pi
 from wtftc.params import AirContent, Measurement, Scenario, Turbine, Wind
@@ -66,11 +66,11 @@ def test_kernel_matches_solve_ivp_reference_across_rated_with_the_torque_law():
     # issue 14: mean wind near rated with turbulence, the rule-tuned PI and the partial-load torque
     # law (regions 2.5 and 3), so the torque reference varies and the pitch leaves its lower limit
     from wtftc.config import load_controller
-    from wtftc.control.factory import build_controller
+    from wtftc.sim.factory import build_controller
 
     # 12.2 m/s is just below rated (12.29): the run starts at the partial-load equilibrium
     sc = Scenario(duration=10.0, seed=7, wind=Wind(mean={"kind": "constant", "speed": 12.2}))
-    ctrl = build_controller(load_controller("reference"), TURBINE, sc)
+    ctrl = build_controller(load_controller("reference"), TURBINE, sc, root=RESULTS_ROOT)
     assert ctrl.torque_params.size
     r = simulate(TURBINE, sc, ctrl, decimation=1)
     assert np.ptp(r.T_g) > 100.0 and np.degrees(np.ptp(r.beta)) > 1.0  # both the torque law and the pitch act

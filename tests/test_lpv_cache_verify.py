@@ -13,19 +13,13 @@ import numpy as np
 import pytest
 
 import wtftc
-from wtftc import cache
-from wtftc.cache import (
-    CacheError,
-    CacheWarning,
-    cache_key,
-    check_file,
-    ensure_controller,
-    write_controller,
-)
+from wtftc.cache import cache_key, ensure_controller
+from wtftc.config import default_turbine
 from wtftc.config import load_controller as load_cfg
-from wtftc.lpv.cli_support import default_turbine
+from wtftc.lpv import store
 from wtftc.lpv.design import SynthesisFailed, design_controller
 from wtftc.lpv.realize import discretize
+from wtftc.lpv.store import CacheError, CacheWarning, check_file, write_controller
 from wtftc.lpv.verify import COND_LIMIT, closed_loop, verify_file
 from wtftc.turbine.aero import load_surface
 
@@ -49,7 +43,7 @@ def _with_gamma(src, dst, factor):
     shutil.copy(src, dst)
     with h5py.File(dst, "r+") as f:  # a deliberate edit: re-sign it (content_sha256 covers the attributes)
         f.attrs["gamma"] = factor * float(f.attrs["gamma"])
-        f.attrs["content_sha256"] = cache._digest(f)
+        f.attrs["content_sha256"] = store._digest(f)
     return dst
 
 
@@ -71,7 +65,7 @@ def test_verify_fails_on_a_deliberately_broken_controller(synthesized, tmp_path)
     shutil.copy(synthesized[3], bad)
     with h5py.File(bad, "r+") as f:
         f["solution"]["Bh0"][...] = -5.0 * f["solution"]["Bh0"][()]  # wrong sign/size of the feedback
-        from wtftc.cache import _digest
+        from wtftc.lpv.store import _digest
 
         f.attrs["content_sha256"] = _digest(f)  # a consistent file, just a bad controller
     rep = verify_file(bad, n_grid=3, tightness=False)

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _simhelp import QUIET, SURF, TURBINE
+from _simhelp import QUIET, RESULTS_ROOT, SURF, TURBINE
 
 from wtftc.config import load_controller
-from wtftc.control.factory import build_controller
 from wtftc.control.torque import (
     TQ_TRATED,
     TQ_W2,
@@ -18,6 +17,7 @@ from wtftc.control.torque import (
     torque_params,
 )
 from wtftc.params import AirContent, MeanWind, Scenario, TorqueControl, Wind
+from wtftc.sim.factory import build_controller
 from wtftc.sim.kernel import simulate
 from wtftc.turbine.aero import cp_ct_grad
 
@@ -50,7 +50,7 @@ def _const(v: float, duration: float, ti: float = 0.12) -> Scenario:
 @pytest.mark.parametrize("v", [5.0, 8.0, 12.0, 40.0])
 def test_constant_wind_runs_with_the_reference_pi(v):
     sc = _const(v, 60.0)
-    r = simulate(TURBINE, sc, build_controller(load_controller("reference"), TURBINE, sc), seed=1)
+    r = simulate(TURBINE, sc, build_controller(load_controller("reference"), TURBINE, sc, root=RESULTS_ROOT), seed=1)
     assert r.status == "ok", r.reason
     if v < 12.0:  # partial load: pitch at its lower limit, torque below rated
         assert np.allclose(r.beta, TURBINE.pitch.min_angle)
@@ -65,7 +65,7 @@ def test_partial_load_steady_state_holds_optimal_lambda_without_turbulence():
         update={"wind": Wind(mean=MeanWind(kind="constant", speed=8.0), turbulence_intensity=0.0, shear=False,
                              tower_shadow=False)})
     ss = steady_state(8.0, QUIET, SURF)
-    r = simulate(QUIET, sc, build_controller(load_controller("reference"), QUIET, sc), seed=1)
+    r = simulate(QUIET, sc, build_controller(load_controller("reference"), QUIET, sc, root=RESULTS_ROOT), seed=1)
     assert r.status == "ok"
     assert np.abs(r.omega_g - ss.omega_g).max() < 0.05  # [rad/s] the initial state is the equilibrium
     _, lam, _ = optimal_gain(QUIET, SURF)
@@ -97,7 +97,7 @@ def _ramp() -> Scenario:
 
 def _jumps(turbine, name):
     sc = _ramp()
-    r = simulate(turbine, sc, build_controller(load_controller(name), turbine, sc), seed=1, decimation=1)
+    r = simulate(turbine, sc, build_controller(load_controller(name), turbine, sc, root=RESULTS_ROOT), seed=1, decimation=1)
     assert r.status == "ok"
     db = np.abs(np.diff(np.degrees(r.beta_ref[:, 0])))
     dtg = np.abs(np.diff(r.T_g))
@@ -131,7 +131,7 @@ def test_lpv_hands_over_at_rated_without_a_bump():
     from wtftc.lpv.design import SynthesisFailed
 
     try:
-        build_controller(load_controller("aftc"), TURBINE, _ramp())
+        build_controller(load_controller("aftc"), TURBINE, _ramp(), root=RESULTS_ROOT)
     except SynthesisFailed as exc:  # no verified AFTC can be synthesised in this checkout
         pytest.skip(f"AFTC not available: {exc}")
     r, db, _ = _jumps(TURBINE, "aftc")

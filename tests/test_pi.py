@@ -6,12 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from _simhelp import RESULTS_ROOT
 
 from wtftc.config import ReferenceControllerConfig
-from wtftc.control.factory import build_controller
+from wtftc.control.interface import KIND_PI, N_U, N_Y, U_T_G, Y_OMEGA_G, Y_TS
 from wtftc.control.pi import gain_schedule, pi_step, reference_pi
 from wtftc.params import AirContent, MeanWind, Scenario, Turbine, Wind
-from wtftc.sim.interface import KIND_PI, N_U, N_Y, U_T_G, Y_OMEGA_G, Y_TS
+from wtftc.sim.factory import build_controller
 from wtftc.turbine.aero import load_surface
 from wtftc.turbine.operating_point import operating_point
 
@@ -72,7 +73,7 @@ def test_gain_schedule_keeps_loop_gain_constant(surface):
 
 def test_scheduled_pi_scales_the_gains(surface):
     sc = Scenario(wind=Wind(mean=MeanWind(kind="constant", speed=25.0)))
-    spec = build_controller(ReferenceControllerConfig(scheduled=True), TURBINE, sc)
+    spec = build_controller(ReferenceControllerConfig(scheduled=True), TURBINE, sc, root=RESULTS_ROOT)
     assert spec.kind == KIND_PI and spec.params[6] == 1.0
     st = spec.state0.copy()  # steady pitch at 25 m/s
     u = np.zeros(N_U)
@@ -84,7 +85,7 @@ def test_scheduled_pi_scales_the_gains(surface):
 
 def test_factory_starts_at_the_steady_pitch_and_rated_torque(surface):
     sc = Scenario(wind=Wind(mean=MeanWind(kind="piecewise_linear", times=[0, 10], speeds=[18, 25])))
-    spec = build_controller(ReferenceControllerConfig(), TURBINE, sc)
+    spec = build_controller(ReferenceControllerConfig(), TURBINE, sc, root=RESULTS_ROOT)
     op = operating_point(18.0, TURBINE, surface)
     assert spec.state0[0] == pytest.approx(math.degrees(op.beta))
     assert spec.params[5] == pytest.approx(TURBINE.generator.rated_torque)
@@ -98,7 +99,7 @@ def _mean_speed_error_pct(duration, scheduled=False, v=21.5, air=7.0):
         wind=Wind(mean=MeanWind(kind="constant", speed=v)),
         air_content=AirContent(value_pct=air),
     )
-    spec = build_controller(ReferenceControllerConfig(scheduled=scheduled), TURBINE, sc)
+    spec = build_controller(ReferenceControllerConfig(scheduled=scheduled), TURBINE, sc, root=RESULTS_ROOT)
     res = simulate(TURBINE, sc, spec, seed=5, duration=duration)
     assert res.status == "ok", res.reason
     w = TURBINE.generator.rated_speed

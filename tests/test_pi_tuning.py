@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from _simhelp import RESULTS_ROOT
 
 from wtftc.config import PITuning, ReferenceControllerConfig, load_controller, load_turbine
 from wtftc.control.pi_tuning import loop_margins, pi_gains, plant_loop, tune_reference_pi
@@ -94,10 +95,10 @@ def test_margins_rule_rejects_explicit_gains():
 
 
 def test_tuned_gains_are_recorded_in_the_spec():
-    from wtftc.control.factory import build_controller
     from wtftc.params import Scenario
+    from wtftc.sim.factory import build_controller
 
-    spec = build_controller(load_controller("reference"), TURBINE, Scenario())
+    spec = build_controller(load_controller("reference"), TURBINE, Scenario(), root=RESULTS_ROOT)
     assert spec.info["kp"] == pytest.approx(REF.kp) and spec.params[0] == pytest.approx(REF.kp)
     assert spec.info["tuning_rule"].startswith("margins")
     assert len(spec.info["margins"]) == 6

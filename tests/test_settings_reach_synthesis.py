@@ -37,6 +37,7 @@ import h5py
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from _simhelp import RESULTS_ROOT
 
 from wtftc import cache as wcache
 from wtftc.config import (
@@ -50,6 +51,7 @@ from wtftc.config import (
 from wtftc.lpv import pftc as lpv_pftc
 from wtftc.lpv import synthesis as lpv_synthesis
 from wtftc.lpv.design import SynthesisFailed, design_controller
+from wtftc.lpv.store import write_controller
 from wtftc.turbine.aero import load_surface
 
 TURBINE = load_turbine("sloth2010")
@@ -246,19 +248,19 @@ def dry_design(cfg: LPVControllerConfig, path):
         return fake.log, f"failed: {exc}"
     finally:
         mp.undo()
-    wcache.write_controller(path, design, key="walk")
+    write_controller(path, design, key="walk")
     with h5py.File(path, "r") as f:
         return fake.log, str(f.attrs["content_sha256"])
 
 
 def runtime_digest(cfg: LPVControllerConfig, h5) -> str:
     """Digest of the kernel-ready controller spec built from the (dry-run) file ``h5``."""
-    from wtftc.control.lpv_runtime import build_lpv_controller
+    from wtftc.sim.factory import build_controller
 
     mp = pytest.MonkeyPatch()
     mp.setattr(wcache, "ensure_controller", lambda *a, **k: types.SimpleNamespace(path=h5))
     try:
-        spec = build_lpv_controller(cfg, TURBINE, load_scenario("nominal7"))
+        spec = build_controller(cfg, TURBINE, load_scenario("nominal7"), root=RESULTS_ROOT)
     finally:
         mp.undo()
     h = hashlib.sha256(np.ascontiguousarray(spec.params).tobytes())

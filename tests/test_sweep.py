@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from _simhelp import RESULTS_ROOT
 
 from wtftc.config import ReferenceControllerConfig, load_scenario
 from wtftc.params import Turbine
@@ -32,7 +33,7 @@ def _plan(out, *, duration=8.0, seeds=2, controllers=None):
     scen = {"nominal7": load_scenario("nominal7"), "fault15": load_scenario("fault15")}
     return plan_sweep(
         study="t", turbine=TURBINE, scenarios=scen, controllers=ctrl, seeds=seeds,
-        root_entropy=1234, duration=duration, out_dir=out,
+        root_entropy=1234, duration=duration, out_dir=out, root=RESULTS_ROOT
     )
 
 
@@ -56,7 +57,7 @@ def test_plan_order_does_not_change_the_seeds(tmp_path):
     a = _plan(tmp_path / "a")
     scen = {"fault15": load_scenario("fault15"), "nominal7": load_scenario("nominal7")}
     b = plan_sweep(study="t", turbine=TURBINE, scenarios=scen, controllers={"reference": ReferenceControllerConfig()},
-                   seeds=2, root_entropy=1234, duration=8.0, out_dir=tmp_path / "b")
+                   seeds=2, root_entropy=1234, duration=8.0, out_dir=tmp_path / "b", root=RESULTS_ROOT)
     sa = {c.case_id: (c.seed, c.config_hash) for c in a.cases}
     for c in b.cases:
         assert sa[c.case_id] == (c.seed, c.config_hash)

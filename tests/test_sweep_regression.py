@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from _simhelp import RESULTS_ROOT
 
 from wtftc.config import load_controller, load_scenario
 from wtftc.errors import WtftcError
@@ -54,7 +55,7 @@ def _scenarios():
 
 
 def _controllers():
-    from wtftc.control.factory import build_controller
+    from wtftc.sim.factory import build_controller
 
     # the shipped PIs (issue 14): the rule-tuned reference, its scheduled variant, the benchmark gains
     ctrl = {name: load_controller(name) for name in ("reference", "reference_scheduled", "benchmark_pi")}
@@ -62,7 +63,7 @@ def _controllers():
     for name in ("aftc", "pftc"):
         cfg = load_controller(name)
         try:
-            build_controller(cfg, TURBINE, load_scenario("nominal7"))
+            build_controller(cfg, TURBINE, load_scenario("nominal7"), root=RESULTS_ROOT)
         except WtftcError:
             missing.append(name)
             continue
@@ -75,7 +76,7 @@ def ci_metrics(tmp_path_factory):
     ctrl, missing = _controllers()
     plan = plan_sweep(
         study="ci", turbine=TURBINE, scenarios=_scenarios(), controllers=ctrl, seeds=SEEDS,
-        root_entropy=2010, duration=DURATION, out_dir=tmp_path_factory.mktemp("ci"),
+        root_entropy=2010, duration=DURATION, out_dir=tmp_path_factory.mktemp("ci"), root=RESULTS_ROOT
     )
     summary = run_sweep(plan, SerialExecutor())
     assert summary.failed == 0

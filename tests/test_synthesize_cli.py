@@ -6,8 +6,8 @@ import pytest
 from typer.testing import CliRunner
 
 from wtftc.cli import app
+from wtftc.commands import synthesis_names
 from wtftc.errors import ConfigError
-from wtftc.lpv.cli_support import synthesis_names
 
 
 def test_all_is_every_lpv_config_that_owns_its_synthesis():

@@ -116,8 +116,7 @@ def test_hand_written_19c_is_the_theta_squared_coefficient_of_19a(passive):
 
 @pytest.fixture(scope="module")
 def fig4_plant():
-    from wtftc.config import load_controller
-    from wtftc.lpv.cli_support import default_turbine
+    from wtftc.config import default_turbine, load_controller
     from wtftc.lpv.design import model_from_config
     from wtftc.turbine.aero import load_surface
 

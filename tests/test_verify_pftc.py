@@ -18,12 +18,13 @@ import h5py
 import numpy as np
 import pytest
 
-from wtftc import cache
-from wtftc.cache import cache_key, write_controller
+from wtftc.cache import cache_key
+from wtftc.config import default_turbine
 from wtftc.config import load_controller as load_cfg
-from wtftc.lpv.cli_support import default_turbine
+from wtftc.lpv import store
 from wtftc.lpv.design import Design, model_from_config
 from wtftc.lpv.pftc import PassiveSettings, synthesize_pftc
+from wtftc.lpv.store import write_controller
 from wtftc.lpv.synthesis import AffinePlant, LyapunovStructure, SynthesisSettings
 from wtftc.lpv.verify import verify_file
 from wtftc.turbine.aero import load_surface
@@ -88,7 +89,7 @@ def test_passive_lmi_check_rejects_gamma_lowered_by_one_percent(pftc_file, tmp_p
     with h5py.File(low, "r+") as f:  # gamma_n and gamma_f both lowered by 1 %
         f.attrs["gamma"] = 0.99 * float(f.attrs["gamma"])
         f.attrs["gamma_f"] = 0.99 * float(f.attrs["gamma_f"])
-        f.attrs["content_sha256"] = cache._digest(f)  # a deliberate edit: re-sign it
+        f.attrs["content_sha256"] = store._digest(f)  # a deliberate edit: re-sign it
     rep = verify_file(low, n_grid=5, tightness=False)
     assert not _check(rep, "lmi19a")["passed"] and not rep["passed"]
 

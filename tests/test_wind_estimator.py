@@ -6,7 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from _simhelp import RESULTS_ROOT
 
+from wtftc.control.interface import N_Y, Y_BETA1, Y_OMEGA_G, Y_OMEGA_R, Y_T_G, Y_TS, Y_V_TRUE
 from wtftc.control.wind_estimator import (
     N_STATE,
     drive_train_observer_model,
@@ -16,7 +18,6 @@ from wtftc.control.wind_estimator import (
     wind_estimator_step,
 )
 from wtftc.params import AirContent, MeanWind, Scenario, Turbine, Wind
-from wtftc.sim.interface import N_Y, Y_BETA1, Y_OMEGA_G, Y_OMEGA_R, Y_T_G, Y_TS, Y_V_TRUE
 from wtftc.turbine.aero import aerodynamic_torque, load_surface
 from wtftc.turbine.operating_point import operating_point
 
@@ -124,7 +125,7 @@ def run_estimator_offline(turbine, surface, res, *, seed=7, **kw):
 
 def _tracking_rms(v_mean, duration, seed=11):
     from wtftc.config import ReferenceControllerConfig
-    from wtftc.control.factory import build_controller
+    from wtftc.sim.factory import build_controller
     from wtftc.sim.kernel import simulate
 
     sc = Scenario(
@@ -134,7 +135,7 @@ def _tracking_rms(v_mean, duration, seed=11):
         air_content=AirContent(value_pct=7.0),
     )
     surf = load_surface(TURBINE.aerodynamics)
-    spec = build_controller(ReferenceControllerConfig(), TURBINE, sc)
+    spec = build_controller(ReferenceControllerConfig(), TURBINE, sc, root=RESULTS_ROOT)
     res = simulate(TURBINE, sc, spec, seed=seed, duration=duration, decimation=1)
     assert res.status == "ok"
     t, vh, vt = run_estimator_offline(TURBINE, surf, res, v_range=(5.0, 40.0))

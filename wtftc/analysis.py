@@ -125,7 +125,7 @@ def controller_statespace(entry: dict, turbine, v: float, air_content_pct: float
     return _pi_statespace(entry["config"], turbine, v, surface)
 
 
-def analysis_controllers(names: list[str] | None = None, *, root: Path | None = None,
+def analysis_controllers(names: list[str] | None = None, *, root: Path,
                          skipped: list[str] | None = None) -> list[dict]:
     """Controllers to analyse: each ``{"name", "type", "config", "controller" (LPV: Controller)}``.
 
@@ -133,7 +133,8 @@ def analysis_controllers(names: list[str] | None = None, *, root: Path | None = 
     reuse another's synthesis (``synthesis_of``) are left out (same linear
     controller), and so are LPV controllers not synthesised yet (their names
     are appended to ``skipped``). LPV controllers are read from
-    ``results/controllers/<name>.h5``; they are never synthesised here.
+    ``root/results/controllers/<name>.h5`` (``root``: the results root); they are
+    never synthesised here.
 
     Raises
     ------

@@ -222,6 +222,7 @@ def simulate(
     study: str = "table1",
     turbine=None,
     root_seed: int | None = None,
+    root: str | Path | None = None,
 ) -> Run:
     """Simulate one case, exactly as ``wtftc simulate`` would.
 
@@ -244,13 +245,16 @@ def simulate(
         Overrides the study's turbine.
     root_seed : int, optional
         Overrides the study's root seed.
+    root : str or pathlib.Path, optional
+        The results root, the folder that holds ``results/controllers/``
+        (default: the current folder, as the CLI).
 
     Returns
     -------
     Run
     """
-    from wtftc.control.factory import build_controller
     from wtftc.metrics import METRIC_UNITS, run_metrics
+    from wtftc.sim.factory import build_controller
     from wtftc.sim.kernel import simulate as kernel_simulate
     from wtftc.sim.runner import execute_row_base, make_case
     from wtftc.sim.sweep import study_root_entropy
@@ -263,7 +267,7 @@ def simulate(
     sname, sc = _scenario(scenario)
     cname, cfg = _controller(controller)
     tb = st.turbine if turbine is None else (load_turbine(turbine) if isinstance(turbine, str | Path) else turbine)
-    spec = build_controller(cfg, tb, sc)
+    spec = build_controller(cfg, tb, sc, root=Path.cwd() if root is None else Path(root))
     if spec.name != cname:
         import dataclasses
 
@@ -345,7 +349,7 @@ def run_study(
         raise ConfigError([f"executor: unknown executor '{executor}' (expected one of: local, dask)"])
     if executor == "dask" and not scheduler:
         raise ConfigError(["scheduler: executor 'dask' needs a scheduler address (tcp://HOST:PORT)"])
-    plan = plan_from_config(study=study, out=Path(out) if out is not None else None)
+    plan = plan_from_config(study=study, out=Path(out) if out is not None else None, root=Path.cwd())
     ex = make_executor(executor, jobs=jobs, scheduler=scheduler)
     try:
         summary = run_sweep(plan, ex, progress=progress)
@@ -379,7 +383,7 @@ def load_results(study_or_folder: str | Path = "table1"):
 class Controller:
     """A synthesised LPV controller (HDF5), with python-control views.
 
-    Wraps :class:`wtftc.cache.LoadedController` (every attribute of it is
+    Wraps :class:`wtftc.lpv.controller.LoadedController` (every attribute of it is
     available: ``parameters``, ``gamma``, ``gamma_at``, ``controller``,
     ``generalized_plant``, ``scaling``, ...) and adds :meth:`to_statespace`
     and :meth:`plant_statespace`.
@@ -488,7 +492,7 @@ class Controller:
 
 def read_controller(path: str | Path) -> Controller:
     """Read a synthesised controller (``results/controllers/aftc.h5``)."""
-    from wtftc.cache import load_controller
+    from wtftc.lpv.controller import load_controller
 
     return Controller(load_controller(path))
 
@@ -500,6 +504,6 @@ def deprecated_load_controller(path):
         "(a synthesised controller, HDF5) or wtftc.load_controller_config (a controller config, YAML)",
         DeprecationWarning, stacklevel=2,
     )
-    from wtftc.cache import load_controller
+    from wtftc.lpv.controller import load_controller
 
     return load_controller(path)

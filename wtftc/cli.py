@@ -432,10 +432,10 @@ def synthesize(
     force: Annotated[bool, typer.Option(help="Re-solve even if a cached controller matches.")] = False,
 ) -> None:
     """Synthesise the LPV controllers (LMIs) into results/controllers/."""
-    from wtftc.lpv.cli_support import synthesis_names, synthesize_targets
+    from wtftc.commands import synthesis_names, synthesize_targets
 
     names = synthesis_names(controller)
-    lines = synthesize_targets(names, force=force)
+    lines = synthesize_targets(names, root=Path.cwd(), force=force)
     label = f"synthesize: loading the configs ({len(names)} controller(s))"
     while True:
         # the library yields a line per step and never prints; the wait for the next line
@@ -471,7 +471,7 @@ def tune(
     """Compute the PI gains by their tuning rule; print them and the loop margins at 7 % and 15 % (issue 14)."""
     from tabulate import tabulate
 
-    from wtftc.control.pi_tuning import tuning_report
+    from wtftc.commands import tuning_report
 
     _err("wtftc: linearising the loop at each wind and searching the gains (a few seconds)")
     for name, res in tuning_report(_split(controller), turbine):
@@ -510,7 +510,7 @@ def verify(
 
     Exit code 0 when every check passes, 1 when any fails (the table says which).
     """
-    from wtftc.lpv.cli_support import verify_lines
+    from wtftc.commands import verify_lines
 
     if not file.exists() and file.suffix != ".h5" and len(file.parts) == 1:
         file = _controller_file(str(file))
@@ -530,16 +530,20 @@ def verify(
 def _controller_file(name: str) -> Path:
     """The stable file of LPV controller ``name`` (an alias: its target's) for the default study's turbine."""
     from wtftc.cache import stable_path
-    from wtftc.config import LPVControllerConfig, available, load_controller
-    from wtftc.control.lpv_runtime import synthesis_config
-    from wtftc.lpv.cli_support import default_turbine
+    from wtftc.config import (
+        LPVControllerConfig,
+        available,
+        default_turbine,
+        load_controller,
+        synthesis_config,
+    )
 
     cfg = load_controller(name)  # an unknown name: exit 2 naming the known ones
     if not isinstance(cfg, LPVControllerConfig):
         lpv = [n for n in available("controller") if isinstance(load_controller(n), LPVControllerConfig)]
         raise UsageError(f"verify: '{name}' is a {cfg.type} controller, not an LPV controller "
                          f"(expected a file or one of: {', '.join(lpv)})")
-    path = stable_path(synthesis_config(cfg).name, turbine=default_turbine())
+    path = stable_path(synthesis_config(cfg).name, Path.cwd(), turbine=default_turbine())
     if not path.exists():
         raise UsageError(f"verify: no synthesised controller '{name}' at {path}; "
                          f"run `wtftc synthesize --controller {name}` first")
@@ -644,7 +648,7 @@ def simulate(
                   "missing from the cache is synthesised first, about half a minute each)"):
         plan = plan_from_config(
             study=study, scenarios=_split(scenario), controllers=_split(controller),
-            duration=duration, seeds=seeds, out=out,
+            duration=duration, seeds=seeds, out=out, root=Path.cwd(),
         )
     n_jobs = jobs
     if executor == Executor.local:
@@ -946,7 +950,7 @@ def _plot_linear(what: str, study: str, out: Path | None, names: list[str] | Non
     base = out if out is not None and out.suffix else (out or Path("results") / "analysis") / what
     turbine = load_study(study).turbine
     skipped: list[str] = []
-    entries = analysis_controllers(names, skipped=skipped)
+    entries = analysis_controllers(names, root=Path.cwd(), skipped=skipped)
     if skipped:
         _status(f"{what}: left out (not synthesised; run wtftc synthesize): {', '.join(skipped)}")
     if what == "sigma":

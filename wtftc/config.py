@@ -81,6 +81,8 @@ __all__ = [
     "load_scenario",
     "load_controller",
     "load_study",
+    "default_turbine",
+    "synthesis_config",
     "load_any",
     "validate_files",
     "show_config",
@@ -1027,6 +1029,39 @@ def load_controller(name_or_path: str | Path) -> ReferenceControllerConfig | LPV
 def load_study(name_or_path: str | Path) -> Study:
     """Load and resolve a study by name (``table1``) or YAML path. Raises ConfigError."""
     return _load("study", name_or_path)
+
+
+def default_turbine() -> Turbine:
+    """The turbine of the default study (table1).
+
+    A broken ``table1`` (say, one in ``$WTFTC_CONFIG_DIR``) is a ConfigError naming the
+    file, never a silent fall-back to another turbine."""
+    return load_study("table1").turbine
+
+
+def synthesis_config(cfg: LPVControllerConfig) -> LPVControllerConfig:
+    """The config whose synthesis ``cfg`` runs: ``cfg`` itself, or the controller named by
+    ``cfg.synthesis_of`` (same cache entry, so no second synthesis). Raises ConfigError."""
+    name = getattr(cfg, "synthesis_of", None)
+    if name is None:
+        return cfg
+    base = load_controller(name)
+    problems = []
+    if not isinstance(base, LPVControllerConfig):
+        problems.append(f"controller '{cfg.name}': synthesis_of: '{name}' is not an LPV controller (type '{base.type}')")
+    elif base.synthesis_of is not None:
+        problems.append(
+            f"controller '{cfg.name}': synthesis_of: '{name}' itself has synthesis_of: '{base.synthesis_of}'; "
+            "name the synthesised controller directly"
+        )
+    elif base.fault_tolerance != cfg.fault_tolerance:
+        problems.append(
+            f"controller '{cfg.name}': fault_tolerance '{cfg.fault_tolerance}' differs from '{name}' "
+            f"('{base.fault_tolerance}')"
+        )
+    if problems:
+        raise ConfigError(problems)
+    return base
 
 
 # --------------------------------------------------------------------------- validate / show

@@ -183,9 +183,18 @@ def draw_order(names) -> list[str]:
     return sorted(names, key=lambda n: (line_style(n)["zorder"], str(n)))
 
 
-def _role(name: str) -> str | None:
-    from wtftc.report import controller_role
+def controller_role(name: str, controller_type: str | None = None) -> str | None:
+    """Which Table I row a controller is: ``aftc``, ``pftc``, ``reference`` or None."""
+    n = str(name).lower()
+    for role in ("aftc", "pftc"):
+        if n == role or n.startswith(role):
+            return role
+    if n in ("reference", "pi", "reference_pi") or controller_type == "reference":
+        return "reference"
+    return None
 
+
+def _role(name: str) -> str | None:
     return controller_role(name)
 
 

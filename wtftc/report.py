@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from wtftc.plots import controller_role
+
 __all__ = [
     "PAPER_TABLE1",
     "Table1",
@@ -58,17 +60,6 @@ PAPER_TABLE1: dict[tuple[float, str], tuple[float, float]] = {
 }
 _ROLE_ORDER = {"aftc": 0, "pftc": 1, "reference": 2}
 _METRICS = (("ise_omega_g", "speed_error"), ("ise_beta_dot", "pitch_rate"))
-
-
-def controller_role(name: str, controller_type: str | None = None) -> str | None:
-    """Which Table I row a controller is: ``aftc``, ``pftc``, ``reference`` or None."""
-    n = str(name).lower()
-    for role in ("aftc", "pftc"):
-        if n == role or n.startswith(role):
-            return role
-    if n in ("reference", "pi", "reference_pi") or controller_type == "reference":
-        return "reference"
-    return None
 
 
 def load_metrics(study_dir: Path) -> pd.DataFrame:

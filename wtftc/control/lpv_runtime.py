@@ -75,9 +75,7 @@ import numpy as np
 from wtftc.control._nb import interp
 from wtftc.control.diagnosis_errors import apply_diagnosis_error
 from wtftc.control.fault_estimator import fault_estimator_step
-from wtftc.control.wind_estimator import wind_estimator_step
-from wtftc.sim.interface import (
-    KIND_LPV,
+from wtftc.control.interface import (
     U_T_G,
     Y_BETA1,
     Y_BETA2,
@@ -87,10 +85,10 @@ from wtftc.sim.interface import (
     Y_THETA_F_TRUE,
     Y_TS,
     Y_V_TRUE,
-    ControllerSpec,
 )
+from wtftc.control.wind_estimator import wind_estimator_step
 
-__all__ = ["lpv_step", "lpv_params", "build_lpv_controller", "synthesis_config"]
+__all__ = ["lpv_step", "lpv_params"]
 
 _H = 36
 _NY = 3
@@ -325,7 +323,7 @@ def lpv_params(
     diagnosis_params: np.ndarray | None = None,
     offset_time_constant: float = 0.0,
 ) -> tuple[np.ndarray, int]:
-    """Pack a :class:`wtftc.cache.LoadedController` for :func:`lpv_step`; returns (params, n)."""
+    """Pack a :class:`wtftc.lpv.controller.LoadedController` for :func:`lpv_step`; returns (params, n)."""
     mats, n = _pack(ctrl)
     tr = ctrl.trajectory
     (vlo, vhi), (flo, fhi) = ctrl.parameters[0].range, ctrl.parameters[1].range
@@ -356,109 +354,3 @@ def lpv_params(
     h[27], h[28], h[29], h[30] = vlo, vhi, flo, fhi
     h[31] = offset_time_constant
     return np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp, dp]).astype(np.float64), n
-
-
-def synthesis_config(cfg):
-    """The config whose synthesis ``cfg`` runs: ``cfg`` itself, or the controller named by
-    ``cfg.synthesis_of`` (same cache entry, so no second synthesis). Raises ConfigError."""
-    name = getattr(cfg, "synthesis_of", None)
-    if name is None:
-        return cfg
-    from wtftc.config import LPVControllerConfig, load_controller
-    from wtftc.errors import ConfigError
-
-    base = load_controller(name)
-    problems = []
-    if not isinstance(base, LPVControllerConfig):
-        problems.append(f"controller '{cfg.name}': synthesis_of: '{name}' is not an LPV controller (type '{base.type}')")
-    elif base.synthesis_of is not None:
-        problems.append(
-            f"controller '{cfg.name}': synthesis_of: '{name}' itself has synthesis_of: '{base.synthesis_of}'; "
-            "name the synthesised controller directly"
-        )
-    elif base.fault_tolerance != cfg.fault_tolerance:
-        problems.append(
-            f"controller '{cfg.name}': fault_tolerance '{cfg.fault_tolerance}' differs from '{name}' "
-            f"('{base.fault_tolerance}')"
-        )
-    if problems:
-        raise ConfigError(problems)
-    return base
-
-
-def build_lpv_controller(cfg, turbine, scenario) -> ControllerSpec:
-    """Kernel spec for an LPV controller config: loads (or synthesises) results/controllers/NAME.h5.
-
-    With ``synthesis_of: BASE`` the synthesised controller of BASE is used
-    (``results/controllers/BASE.h5``, BASE's cache key) with ``cfg.runtime``.
-    For the AFTC the fault estimator is always packed and the scenario's
-    ``diagnosis_error`` (if any) is applied to the scheduled theta_f.
-    """
-    from wtftc.cache import ensure_controller, load_controller
-    from wtftc.control.factory import initial_mean_wind, surface_for
-    from wtftc.lpv.verify import verify_file
-
-    synth = synthesis_config(cfg)
-    res = ensure_controller(synth, turbine, verify_fn=lambda p: verify_file(p))
-    ctrl = load_controller(res.path)
-    rt = cfg.runtime
-    active = cfg.fault_tolerance != "passive"
-    if not active:  # PFTC: no fault information reaches the controller (issue 6)
-        rt = rt.model_copy(update={"fault_source": "fault_free"})
-    wp = fp = dp = None
-    v0 = initial_mean_wind(scenario)
-    if rt.wind_source == "estimator":
-        from wtftc.control.wind_estimator import wind_estimator_params
-
-        wp = wind_estimator_params(turbine, surface_for(turbine), v_range=ctrl.parameters[0].range)
-    if active:  # the estimator runs whatever the source (docs/diagnosis.md)
-        from wtftc.control.fault_estimator import fault_estimator_params
-
-        fp = fault_estimator_params(turbine.pitch, turbine.measurement.sample_time, rt.fault_estimator,
-                                    pitch_std_deg=turbine.measurement.pitch_std_deg)
-    err = getattr(scenario, "diagnosis_error", None)
-    if active and err is not None and err.kind != "none":
-        from wtftc.control.diagnosis_errors import diagnosis_error_params
-
-        dp = diagnosis_error_params(err, turbine.pitch, turbine.measurement.sample_time)
-    p = turbine.pitch
-    params, n = lpv_params(
-        ctrl, wind_source=rt.wind_source, fault_source=rt.fault_source, discretization=rt.discretization,
-        beta_limits=(p.min_angle, p.max_angle), wind_params=wp, fault_params=fp, diagnosis_params=dp,
-        offset_time_constant=float(getattr(rt, "offset_time_constant_s", 30.0)),
-    )
-    f0 = ctrl.parameters[1].range[1]  # fault-free omega_n,0^2 until the first sample
-    parts = [np.zeros(n), [np.interp(v0, ctrl.trajectory["v"], ctrl.trajectory["beta"]), v0, f0, 0.0]]
-    off = n + 4
-    if wp is not None:
-        from wtftc.control.wind_estimator import wind_estimator_state0
-
-        ws = wind_estimator_state0(wp, v0)
-        params[22], params[23] = off, ws.size
-        parts.append(ws)
-        off += ws.size
-    if fp is not None:
-        from wtftc.control.fault_estimator import fault_estimator_state0
-
-        fs = fault_estimator_state0(fp)
-        params[24], params[25] = off, fs.size
-        parts.append(fs)
-        off += fs.size
-    if dp is not None:
-        from wtftc.control.diagnosis_errors import diagnosis_error_state0
-
-        ds = diagnosis_error_state0(dp)
-        params[34], params[35] = off, ds.size
-        parts.append(ds)
-        off += ds.size
-    state0 = np.concatenate([np.asarray(x, float) for x in parts])
-    return ControllerSpec(
-        name=cfg.name, kind=KIND_LPV, params=params, state0=state0,
-        info={"type": "lpv", "gamma": ctrl.gamma, "file": str(res.path), "synthesis_of": synth.name,
-              "wind_source": rt.wind_source, "fault_source": rt.fault_source, "discretization": rt.discretization,
-              "diagnosis_error": "none" if dp is None else err.kind, "theta_f_index": n + 2,
-              # state entries the kernel stores with the series (issue 16): the wind estimate
-              # (wind estimator state [5]) and the omega_n^2 scheduled on (AFTC only)
-              "record": {**({"v_hat": int(params[22]) + 5} if wp is not None else {}),
-                         **({"theta_f_hat": n + 2} if rt.fault_source != "fault_free" else {})}},
-    )

@@ -42,7 +42,7 @@ import numba as nb
 import numpy as np
 
 from wtftc.control._nb import interp
-from wtftc.sim.interface import KIND_PI, U_T_G, Y_OMEGA_G, Y_TS, ControllerSpec
+from wtftc.control.interface import KIND_PI, U_T_G, Y_OMEGA_G, Y_TS, ControllerSpec
 
 __all__ = ["pi_step", "reference_pi", "gain_schedule", "reference_pi_from_config"]
 

@@ -397,32 +397,3 @@ def _pi_gains(cfg, turbine: Turbine, surface) -> TuningResult:
     rule = f"fixed: Kp = {cfg.kp:g}, Ki = {cfg.ki:g} as configured" + (
         f" (scheduled on dT_a/dbeta, gains at {v_ref:g} m/s)" if cfg.scheduled else "")
     return TuningResult(kp=cfg.kp, ki=cfg.ki, rule=rule, worst=worst, binding=binding, table=table)
-
-
-def tuning_report(names: list[str] | None = None, turbine_name: str = "sloth2010") -> list[tuple[str, TuningResult]]:
-    """The gains and margins of reference-type controllers by name (default: every one on the search path).
-
-    Raises ConfigError for an unknown name or a controller that is not a PI (type 'reference').
-    """
-    from wtftc.config import ReferenceControllerConfig, available, load_controller, load_turbine
-    from wtftc.errors import ConfigError
-    from wtftc.turbine.aero import load_surface
-
-    turbine = load_turbine(turbine_name)
-    surface = load_surface(turbine.aerodynamics)
-    cfgs = []
-    if not names:
-        for n in available("controller"):
-            c = load_controller(n)
-            if isinstance(c, ReferenceControllerConfig):
-                cfgs.append((n, c))
-    else:
-        bad = []
-        for n in names:
-            c = load_controller(n)
-            if not isinstance(c, ReferenceControllerConfig):
-                bad.append(f"--controller: '{n}' is not a PI controller (got type '{c.type}'; expected type 'reference')")
-            cfgs.append((n, c))
-        if bad:
-            raise ConfigError(bad)
-    return [(n, pi_gains(c, turbine, surface)) for n, c in cfgs]

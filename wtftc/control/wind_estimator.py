@@ -51,8 +51,8 @@ import numba as nb
 import numpy as np
 import scipy.linalg as sla
 
+from wtftc.control.interface import Y_BETA1, Y_BETA2, Y_BETA3, Y_OMEGA_G, Y_OMEGA_R, Y_T_G
 from wtftc.params import Turbine
-from wtftc.sim.interface import Y_BETA1, Y_BETA2, Y_BETA3, Y_OMEGA_G, Y_OMEGA_R, Y_T_G
 from wtftc.turbine.aero import cp_ct_eval
 
 __all__ = [
@@ -267,7 +267,7 @@ def invert_aero_torque(ta, omega_r, beta, v0, params):
 def wind_estimator_step(y, state, params):
     """One sample of the estimator: returns v_hat [m/s] and updates ``state``.
 
-    ``y`` is the kernel measurement vector (:mod:`wtftc.sim.interface`).
+    ``y`` is the kernel measurement vector (:mod:`wtftc.control.interface`).
     """
     ad = params[_H:_OFF_B].reshape((4, 4))
     bd = params[_OFF_B:_OFF_K]

@@ -1,19 +1,23 @@
 """From an LPV controller config to a synthesised controller (model + Theorem 2).
 
 This wires :mod:`wtftc.lpv.model` and :mod:`wtftc.lpv.synthesis` together for
-the AFTC (both parameters measured). It returns plain data that
-:mod:`wtftc.cache` writes; it never prints.
+the AFTC (both parameters measured), and :mod:`wtftc.lpv.pftc` for the PFTC
+(:func:`design_pftc`). It returns plain data that :mod:`wtftc.lpv.store`
+writes; it never prints.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from dataclasses import dataclass, field
 
 from wtftc.errors import WtftcError
 from wtftc.lpv.model import LPVModel, build_lpv_model
+from wtftc.lpv.pftc import passive_plant, synthesize_pftc
 from wtftc.lpv.synthesis import SynthesisResult, synthesize
 
-__all__ = ["Design", "SynthesisFailed", "model_from_config", "design_controller"]
+__all__ = ["Design", "SynthesisFailed", "model_from_config", "design_controller", "design_pftc"]
 
 
 class SynthesisFailed(WtftcError):
@@ -47,8 +51,6 @@ def design_controller(cfg, turbine, surface) -> Design:
         the controller name, the status and the likely cause.
     """
     if cfg.fault_tolerance == "passive":
-        from wtftc.lpv.pftc import design_pftc  # issue 6
-
         return design_pftc(cfg, turbine, surface)
     model = model_from_config(cfg, turbine, surface)
     result = synthesize(model.plant, cfg.lyapunov, cfg.solver)
@@ -67,3 +69,47 @@ def design_controller(cfg, turbine, surface) -> Design:
             f"({s.solver}); likely cause: {cause}. Nothing was cached."
         )
     return Design(cfg.name, cfg.fault_tolerance, model, result)
+
+
+def design_pftc(cfg, turbine, surface):
+    """Build the model and run :func:`synthesize_pftc` for a passive config; a :class:`wtftc.lpv.design.Design`.
+
+    theta_f (the model's second parameter, omega_n^2) becomes the unmeasured
+    Delta; its fault-free end is the larger omega_n^2 (7 % air, NOTES 2).
+    The returned design's ``attrs`` carry gamma_f, the physical Delta
+    vertices and the procedure record for the cache file.
+
+    Raises
+    ------
+    wtftc.lpv.design.SynthesisFailed
+        When a step gives no solution, naming the controller, the step, the
+        status and the likely cause. Nothing is cached.
+    """
+    model = model_from_config(cfg, turbine, surface)
+    plant = passive_plant(model.plant, 1)
+    f_lo, f_hi = model.ranges[1]
+    nominal = 1.0  # normalised end of the larger omega_n^2 = fault-free
+    passive = cfg.passive
+    res = synthesize_pftc(plant, cfg.lyapunov, cfg.solver, passive, delta_nominal=nominal)
+    if not res.has_solution:
+        cause = {
+            "infeasible": "the reliable specification asks for more than the controller can give: raise "
+            "passive.gamma_f, try passive.robust: true, or lower k_S / k_M",
+            "infeasible_inaccurate": "probably infeasible with the step-1 matrix; try passive.init: X, "
+            "or a larger passive.gamma_f",
+            "solver_error": "numerical trouble in the solver (try solver.name: cvxopt, or the scaling block)",
+        }.get(res.status, "see the solver message")
+        raise SynthesisFailed(
+            f"controller '{cfg.name}': PFTC synthesis failed: {res.message} (solver status '{res.status}', "
+            f"{res.settings.name}); likely cause: {cause}. Nothing was cached."
+        )
+    final = res.final_result
+    result = dataclasses.replace(final, gamma=res.gamma_n)  # gamma_opt: the tight optimum of the last gamma solve
+    attrs = {
+        "gamma_f": res.gamma_f,
+        "pftc_robust": bool(passive.robust),
+        "delta_nominal": f_hi,
+        "delta_fault": f_lo,
+        "pftc": json.dumps(res.summary(), default=str),
+    }
+    return Design(cfg.name, cfg.fault_tolerance, dataclasses.replace(model, plant=plant), result, attrs)

@@ -72,8 +72,6 @@ References
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -111,7 +109,6 @@ __all__ = [
     "solve_fixed",
     "solve_relaxation",
     "synthesize_pftc",
-    "design_pftc",
 ]
 
 Init = Literal["X", "Y"]
@@ -759,52 +756,3 @@ def synthesize_pftc(
             if used:
                 best = steps[-1]
     return done(best.status, best.gamma, best.values, two_step)
-
-
-# --------------------------------------------------------------------------- config -> design
-
-
-def design_pftc(cfg, turbine, surface):
-    """Build the model and run :func:`synthesize_pftc` for a passive config; a :class:`wtftc.lpv.design.Design`.
-
-    theta_f (the model's second parameter, omega_n^2) becomes the unmeasured
-    Delta; its fault-free end is the larger omega_n^2 (7 % air, NOTES 2).
-    The returned design's ``attrs`` carry gamma_f, the physical Delta
-    vertices and the procedure record for the cache file.
-
-    Raises
-    ------
-    wtftc.lpv.design.SynthesisFailed
-        When a step gives no solution, naming the controller, the step, the
-        status and the likely cause. Nothing is cached.
-    """
-    from wtftc.lpv.design import Design, SynthesisFailed, model_from_config
-
-    model = model_from_config(cfg, turbine, surface)
-    plant = passive_plant(model.plant, 1)
-    f_lo, f_hi = model.ranges[1]
-    nominal = 1.0  # normalised end of the larger omega_n^2 = fault-free
-    passive = cfg.passive
-    res = synthesize_pftc(plant, cfg.lyapunov, cfg.solver, passive, delta_nominal=nominal)
-    if not res.has_solution:
-        cause = {
-            "infeasible": "the reliable specification asks for more than the controller can give: raise "
-            "passive.gamma_f, try passive.robust: true, or lower k_S / k_M",
-            "infeasible_inaccurate": "probably infeasible with the step-1 matrix; try passive.init: X, "
-            "or a larger passive.gamma_f",
-            "solver_error": "numerical trouble in the solver (try solver.name: cvxopt, or the scaling block)",
-        }.get(res.status, "see the solver message")
-        raise SynthesisFailed(
-            f"controller '{cfg.name}': PFTC synthesis failed: {res.message} (solver status '{res.status}', "
-            f"{res.settings.name}); likely cause: {cause}. Nothing was cached."
-        )
-    final = res.final_result
-    result = dataclasses.replace(final, gamma=res.gamma_n)  # gamma_opt: the tight optimum of the last gamma solve
-    attrs = {
-        "gamma_f": res.gamma_f,
-        "pftc_robust": bool(passive.robust),
-        "delta_nominal": f_hi,
-        "delta_fault": f_lo,
-        "pftc": json.dumps(res.summary(), default=str),
-    }
-    return Design(cfg.name, cfg.fault_tolerance, dataclasses.replace(model, plant=plant), result, attrs)

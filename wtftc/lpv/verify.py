@@ -593,7 +593,7 @@ def runtime_sampling(ctrl, sample_time: float | None = None, discretization: str
                                f"config '{ctrl.name}' gives one: pass --discretization tustin|zoh"]) from None
         src_m = f"config '{ctrl.name}' runtime.discretization"
     if h is None:
-        from wtftc.lpv.cli_support import default_turbine
+        from wtftc.config import default_turbine
 
         h = float(default_turbine().measurement.sample_time)
         src_h = "turbine measurement.sample_rate_hz (default study)"
@@ -648,7 +648,7 @@ def verify_file(
         checks), ``all_passed``, ``checks`` (rows with ``kind``), ``points`` (per grid
         point), ``tolerances``, ``sampling``, ``grid``, ``time_s``.
     """
-    from wtftc.cache import load_controller
+    from wtftc.lpv.controller import load_controller
     from wtftc.lpv.realize import discretize
 
     t0 = time.perf_counter()

@@ -25,7 +25,7 @@ Plant, per plant step h = T_s/n_sub (T_s = 1/f_s the 100 Hz control sample):
 
 At each control sample the kernel adds the measurement noise (drawn in
 Python, 100 Hz, std devs of paper II-E) to omega_r, omega_g, T_g and the three
-pitch angles, calls the controller (:mod:`wtftc.sim.interface`), and pushes
+pitch angles, calls the controller (:mod:`wtftc.control.interface`), and pushes
 the references into integer-step ring buffers that realise the delays
 (t_d and t_g,d are rounded to whole plant steps).
 
@@ -42,11 +42,7 @@ import numba as nb
 import numpy as np
 
 from wtftc import _jit  # noqa: F401
-from wtftc.control.lpv_runtime import lpv_step
-from wtftc.control.pi import pi_step
-from wtftc.control.torque import TQ_ENABLED, steady_state, torque_law
-from wtftc.params import Scenario, Turbine
-from wtftc.sim.interface import (
+from wtftc.control.interface import (
     KIND_CONSTANT,
     KIND_LPV,
     KIND_PI,
@@ -62,6 +58,10 @@ from wtftc.sim.interface import (
     Y_V_TRUE,
     ControllerSpec,
 )
+from wtftc.control.lpv_runtime import lpv_step
+from wtftc.control.pi import pi_step
+from wtftc.control.torque import TQ_ENABLED, steady_state, torque_law
+from wtftc.params import Scenario, Turbine
 from wtftc.sim.result import STATUS_REASONS, SimResult
 from wtftc.turbine.aero import CpSurface, cp_ct_eval, load_surface
 from wtftc.turbine.operating_point import operating_point, steady_aero_torque
@@ -216,7 +216,7 @@ def plant_params(turbine: Turbine, scenario: Scenario, surface: CpSurface) -> np
 
 @nb.njit(cache=True)
 def _controller_step(kind, t, y, state, params, u, tq):
-    """Dispatch to the controller's compiled step (see :mod:`wtftc.sim.interface`).
+    """Dispatch to the controller's compiled step (see :mod:`wtftc.control.interface`).
 
     ``tq``: the torque law of :mod:`wtftc.control.torque` (empty: none); when
     enabled it sets the torque reference of the PI and LPV controllers.

@@ -25,8 +25,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from wtftc import _jit  # noqa: F401
-from wtftc.params import Scenario, Turbine
-from wtftc.sim.interface import (
+from wtftc.control.interface import (
     N_U,
     N_Y,
     U_T_G,
@@ -39,6 +38,7 @@ from wtftc.sim.interface import (
     Y_V_TRUE,
     ControllerSpec,
 )
+from wtftc.params import Scenario, Turbine
 from wtftc.sim.kernel import (
     P_B_HI,
     P_B_LO,

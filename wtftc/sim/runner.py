@@ -40,9 +40,9 @@ from typing import Any
 
 import numpy as np
 
+from wtftc.control.interface import ControllerSpec
 from wtftc.metrics import METRIC_COLUMNS, METRIC_UNITS, run_metrics
 from wtftc.params import Scenario, Turbine
-from wtftc.sim.interface import ControllerSpec
 
 __all__ = [
     "Case",
@@ -189,7 +189,7 @@ def case_seed(root_entropy: int, scenario: Scenario, seed_index: int) -> int:
 #: Package files whose change can change a simulated case (hashed into the config hash).
 MODEL_SOURCES: tuple[str, ...] = (
     "params.py", "wind.py", "metrics.py", "_jit.py", "turbine", "control", "data",
-    "sim/kernel.py", "sim/result.py", "sim/interface.py", "sim/runner.py",
+    "sim/kernel.py", "sim/result.py", "sim/runner.py",
 )
 
 
@@ -674,6 +674,7 @@ def run_case(
     scenario: Scenario,
     controller_cfg: Any,
     *,
+    root: Path,
     seed_index: int = 0,
     root_entropy: int | None = None,
     duration: float | None = None,
@@ -687,6 +688,8 @@ def run_case(
     ----------
     turbine, scenario : wtftc.params.Turbine, wtftc.params.Scenario
     controller_cfg : ReferenceControllerConfig or LPVControllerConfig
+    root : pathlib.Path
+        The results root (LPV controllers in ``root/results/controllers/``).
     seed_index : int
         Which seed of the case (0, 1, ...).
     root_entropy : int, optional
@@ -696,9 +699,9 @@ def run_case(
     out_dir : pathlib.Path, optional
         If given, the case is written to ``out_dir/cases/``.
     """
-    from wtftc.control.factory import build_controller
+    from wtftc.sim.factory import build_controller
 
-    spec = build_controller(controller_cfg, turbine, scenario)
+    spec = build_controller(controller_cfg, turbine, scenario, root=root)
     case = make_case(
         study=study,
         turbine=turbine,

@@ -161,6 +161,7 @@ def plan_sweep(
     root_entropy: int,
     duration: float | None,
     out_dir: Path,
+    root: Path,
     wind_levels: list[float] | None = None,
     decimation: int = 10,
 ) -> SweepPlan:
@@ -181,11 +182,14 @@ def plan_sweep(
         Simulated time [s]; None: each scenario's own duration.
     out_dir : pathlib.Path
         ``results/<study>``.
+    root : pathlib.Path
+        The results root: LPV controllers come from ``root/results/controllers/``
+        (:func:`wtftc.sim.factory.build_controller`).
     wind_levels : list of float, optional
         Constant mean winds [m/s]; each scenario is run at each (case names
         ``<scenario>@<v>``).
     """
-    from wtftc.control.factory import build_controller
+    from wtftc.sim.factory import build_controller
 
     if seeds < 1:
         raise ValueError("seeds must be >= 1")
@@ -193,7 +197,7 @@ def plan_sweep(
     cases: list[Case] = []
     for sname, sc in scen.items():
         for cname, cfg in controllers.items():
-            spec = build_controller(cfg, turbine, sc)
+            spec = build_controller(cfg, turbine, sc, root=root)
             if spec.name != cname:
                 import dataclasses
 
@@ -649,6 +653,7 @@ def plan_from_config(
     duration: float | None = None,
     seeds: int | None = None,
     out: Path | None = None,
+    root: Path,
     default_study: str = "table1",
 ) -> SweepPlan:
     """The sweep plan of ``wtftc simulate`` from names and overrides.
@@ -720,6 +725,7 @@ def plan_from_config(
         root_entropy=study_root_entropy(st.root_seed),
         duration=duration if duration is not None else st.duration,
         out_dir=out_dir,
+        root=root,
         wind_levels=st.mean_wind_levels_m_s,
         decimation=st.decimation,
     )

@@ -1,4 +1,10 @@
-"""Library side of ``wtftc synthesize`` and ``wtftc verify``: returns lines, never prints."""
+"""The library side of ``wtftc synthesize``, ``wtftc verify`` and ``wtftc tune``: returns lines, never prints.
+
+A service layer: it resolves controller names through :mod:`wtftc.config`,
+synthesises through :func:`wtftc.cache.ensure_controller` and checks with
+:func:`wtftc.lpv.verify.verify_file`; :mod:`wtftc.cli` only prints what it
+returns.
+"""
 
 from __future__ import annotations
 
@@ -8,22 +14,26 @@ from pathlib import Path
 
 from tabulate import tabulate
 
-__all__ = ["synthesize_targets", "verify_lines", "default_turbine"]
+from wtftc.cache import ensure_controller
+from wtftc.config import (
+    LPVControllerConfig,
+    ReferenceControllerConfig,
+    available,
+    default_turbine,
+    load_controller,
+    load_turbine,
+    synthesis_config,
+)
+from wtftc.control.pi_tuning import TuningResult, pi_gains
+from wtftc.errors import ConfigError
+from wtftc.lpv.store import CacheWarning
+from wtftc.lpv.verify import format_report, verify_file
+from wtftc.turbine.aero import load_surface
 
-
-def default_turbine():
-    """The turbine of the default study (table1).
-
-    A broken ``table1`` (say, one in ``$WTFTC_CONFIG_DIR``) is a ConfigError naming the
-    file, never a silent fall-back to another turbine."""
-    from wtftc.config import load_study
-
-    return load_study("table1").turbine
+__all__ = ["synthesis_names", "synthesize_targets", "verify_lines", "tuning_report"]
 
 
 def _report_lines(report: dict) -> list[str]:
-    from wtftc.lpv.verify import format_report
-
     head = (f"verify {report['name']}: gamma = {report['gamma']:.4f} (gamma_opt {report['gamma_opt']:.4f}, "
             f"solver status {report['status']}), grid {' x '.join(map(str, report['grid']))}, "
             f"{report['time_s']:.1f} s")
@@ -41,8 +51,6 @@ def _report_lines(report: dict) -> list[str]:
 def verify_lines(path: Path, n_grid: int = 15, *, progress=None, sample_time: float | None = None,
                  discretization: str | None = None, tightness: bool = True) -> tuple[bool, list[str]]:
     """Verify a file; (every check passed, lines to print). ``progress`` as in :func:`verify_file`."""
-    from wtftc.lpv.verify import verify_file
-
     report = verify_file(path, n_grid=n_grid, progress=progress, sample_time=sample_time,
                          discretization=discretization, tightness=tightness)
     return report["all_passed"], _report_lines(report)
@@ -57,10 +65,6 @@ def synthesis_names(spec: str) -> list[str]:
     Unknown or non-LPV names raise :class:`wtftc.errors.ConfigError` (listing
     the valid names).
     """
-    from wtftc.config import LPVControllerConfig, available, load_controller
-    from wtftc.control.lpv_runtime import synthesis_config
-    from wtftc.errors import ConfigError
-
     if spec.strip() == "all":
         out = []
         for name in available("controller"):
@@ -88,12 +92,8 @@ def synthesis_names(spec: str) -> list[str]:
     return out
 
 
-def synthesize_targets(names: list[str], *, force: bool = False, root: Path | None = None) -> Iterator[str]:
-    """Synthesise (or reuse) each named controller; yields progress lines."""
-    from wtftc.cache import ensure_controller
-    from wtftc.config import load_controller
-    from wtftc.lpv.verify import verify_file
-
+def synthesize_targets(names: list[str], *, root: Path, force: bool = False) -> Iterator[str]:
+    """Synthesise (or reuse) each named controller under the results root ``root``; yields progress lines."""
     turbine = default_turbine()
     for name in names:
         cfg = load_controller(name)
@@ -106,8 +106,6 @@ def synthesize_targets(names: list[str], *, force: bool = False, root: Path | No
             warnings.simplefilter("always")
             res = ensure_controller(cfg, turbine, root=root, force=force,
                                     verify_fn=lambda p: verify_file(p))
-        from wtftc.cache import CacheWarning
-
         for w in caught:
             if issubclass(w.category, CacheWarning):
                 yield f"{name}: warning: {w.message}"
@@ -116,3 +114,28 @@ def synthesize_targets(names: list[str], *, force: bool = False, root: Path | No
             yield from _report_lines(res.verification)
         else:
             yield f"{name}: up to date -> {res.path} (entry {res.entry.name})"
+
+
+def tuning_report(names: list[str] | None = None, turbine_name: str = "sloth2010") -> list[tuple[str, TuningResult]]:
+    """The gains and margins of reference-type controllers by name (default: every one on the search path).
+
+    Raises ConfigError for an unknown name or a controller that is not a PI (type 'reference').
+    """
+    turbine = load_turbine(turbine_name)
+    surface = load_surface(turbine.aerodynamics)
+    cfgs = []
+    if not names:
+        for n in available("controller"):
+            c = load_controller(n)
+            if isinstance(c, ReferenceControllerConfig):
+                cfgs.append((n, c))
+    else:
+        bad = []
+        for n in names:
+            c = load_controller(n)
+            if not isinstance(c, ReferenceControllerConfig):
+                bad.append(f"--controller: '{n}' is not a PI controller (got type '{c.type}'; expected type 'reference')")
+            cfgs.append((n, c))
+        if bad:
+            raise ConfigError(bad)
+    return [(n, pi_gains(c, turbine, surface)) for n, c in cfgs]

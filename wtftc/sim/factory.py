@@ -1,0 +1,174 @@
+"""Build a kernel-ready controller from its configuration.
+
+:func:`build_controller` turns a controller config (a
+:class:`wtftc.config.ReferenceControllerConfig` or
+:class:`wtftc.config.LPVControllerConfig`) into the
+:class:`~wtftc.control.interface.ControllerSpec` the simulation kernel runs, for
+one turbine and one scenario (the scenario's initial mean wind sets the
+initial integrator / scheduling state).
+
+Dispatch is on ``cfg.type`` through :data:`BUILDERS`:
+
+- ``"reference"``: the benchmark's PI (:mod:`wtftc.control.pi`), optionally
+  gain-scheduled;
+- ``"lpv"``: the AFTC / PFTC (:mod:`wtftc.control.lpv_runtime`): the
+  synthesised controller ``<root>/results/controllers/<name>.h5``, synthesised
+  first if it is missing or stale (:func:`wtftc.cache.ensure_controller`).
+
+``root``, the results root (the folder that holds ``results/``), is always
+passed in: no builder writes relative to the current folder.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wtftc.config import synthesis_config
+from wtftc.control.diagnosis_errors import diagnosis_error_params, diagnosis_error_state0
+from wtftc.control.fault_estimator import fault_estimator_params, fault_estimator_state0
+from wtftc.control.interface import KIND_LPV, ControllerSpec
+from wtftc.control.lpv_runtime import lpv_params
+from wtftc.control.pi import reference_pi_from_config
+from wtftc.control.torque import torque_params
+from wtftc.control.wind_estimator import wind_estimator_params, wind_estimator_state0
+from wtftc.errors import ConfigError
+from wtftc.params import Scenario, Turbine
+from wtftc.turbine.aero import load_surface
+
+__all__ = ["build_controller", "initial_mean_wind", "surface_for", "BUILDERS"]
+
+
+def surface_for(turbine: Turbine):
+    """The Cp surface of ``turbine`` (``load_surface`` loads each model once per process)."""
+    return load_surface(turbine.aerodynamics)
+
+
+def initial_mean_wind(scenario: Scenario) -> float:
+    """Mean wind at t = 0 of a scenario [m/s]."""
+    m = scenario.wind.mean
+    if m.kind == "constant":
+        return float(m.speed)
+    if m.kind == "piecewise_linear":
+        return float(m.speeds[0])
+    data = np.loadtxt(m.file, delimiter=",", comments="#", ndmin=2, max_rows=None)
+    if data.shape[1] < 2 or data.shape[0] < 1:
+        raise ConfigError([f"{m.file}: mean wind CSV needs columns time_s, speed_m_s"])
+    return float(data[0, 1])
+
+
+def _build_reference(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> ControllerSpec:
+    spec = reference_pi_from_config(
+        cfg, turbine, surface_for(turbine), initial_wind=initial_mean_wind(scenario)
+    )
+    spec.info.update({"type": "reference"})
+    return spec
+
+
+def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> ControllerSpec:
+    """Kernel spec for an LPV controller config: loads (or synthesises) ``root/results/controllers/NAME.h5``.
+
+    With ``synthesis_of: BASE`` the synthesised controller of BASE is used
+    (``results/controllers/BASE.h5``, BASE's cache key) with ``cfg.runtime``.
+    For the AFTC the fault estimator is always packed and the scenario's
+    ``diagnosis_error`` (if any) is applied to the scheduled theta_f.
+    """
+    # the cache service and the file reader import the SDP stack (cvxpy): only an LPV run needs it
+    from wtftc.cache import ensure_controller
+    from wtftc.lpv.controller import load_controller
+    from wtftc.lpv.verify import verify_file
+
+    synth = synthesis_config(cfg)
+    res = ensure_controller(synth, turbine, root=root, verify_fn=lambda p: verify_file(p))
+    ctrl = load_controller(res.path)
+    rt = cfg.runtime
+    active = cfg.fault_tolerance != "passive"
+    if not active:  # PFTC: no fault information reaches the controller (issue 6)
+        rt = rt.model_copy(update={"fault_source": "fault_free"})
+    wp = fp = dp = None
+    v0 = initial_mean_wind(scenario)
+    if rt.wind_source == "estimator":
+        wp = wind_estimator_params(turbine, surface_for(turbine), v_range=ctrl.parameters[0].range)
+    if active:  # the estimator runs whatever the source (docs/diagnosis.md)
+        fp = fault_estimator_params(turbine.pitch, turbine.measurement.sample_time, rt.fault_estimator,
+                                    pitch_std_deg=turbine.measurement.pitch_std_deg)
+    err = getattr(scenario, "diagnosis_error", None)
+    if active and err is not None and err.kind != "none":
+        dp = diagnosis_error_params(err, turbine.pitch, turbine.measurement.sample_time)
+    p = turbine.pitch
+    params, n = lpv_params(
+        ctrl, wind_source=rt.wind_source, fault_source=rt.fault_source, discretization=rt.discretization,
+        beta_limits=(p.min_angle, p.max_angle), wind_params=wp, fault_params=fp, diagnosis_params=dp,
+        offset_time_constant=float(getattr(rt, "offset_time_constant_s", 30.0)),
+    )
+    f0 = ctrl.parameters[1].range[1]  # fault-free omega_n,0^2 until the first sample
+    parts = [np.zeros(n), [np.interp(v0, ctrl.trajectory["v"], ctrl.trajectory["beta"]), v0, f0, 0.0]]
+    off = n + 4
+    if wp is not None:
+        ws = wind_estimator_state0(wp, v0)
+        params[22], params[23] = off, ws.size
+        parts.append(ws)
+        off += ws.size
+    if fp is not None:
+        fs = fault_estimator_state0(fp)
+        params[24], params[25] = off, fs.size
+        parts.append(fs)
+        off += fs.size
+    if dp is not None:
+        ds = diagnosis_error_state0(dp)
+        params[34], params[35] = off, ds.size
+        parts.append(ds)
+        off += ds.size
+    state0 = np.concatenate([np.asarray(x, float) for x in parts])
+    return ControllerSpec(
+        name=cfg.name, kind=KIND_LPV, params=params, state0=state0,
+        info={"type": "lpv", "gamma": ctrl.gamma, "file": str(res.path), "synthesis_of": synth.name,
+              "wind_source": rt.wind_source, "fault_source": rt.fault_source, "discretization": rt.discretization,
+              "diagnosis_error": "none" if dp is None else err.kind, "theta_f_index": n + 2,
+              # state entries the kernel stores with the series (issue 16): the wind estimate
+              # (wind estimator state [5]) and the omega_n^2 scheduled on (AFTC only)
+              "record": {**({"v_hat": int(params[22]) + 5} if wp is not None else {}),
+                         **({"theta_f_hat": n + 2} if rt.fault_source != "fault_free" else {})}},
+    )
+
+
+#: Builders by ``cfg.type``: ``builder(cfg, turbine, scenario, root)``.
+BUILDERS: dict[str, Callable[[Any, Turbine, Scenario, Path], ControllerSpec]] = {
+    "reference": _build_reference,
+    "lpv": _build_lpv,
+}
+
+
+def build_controller(cfg: Any, turbine: Turbine, scenario: Scenario, *, root: Path) -> ControllerSpec:
+    """Kernel-ready controller for ``cfg`` on ``turbine`` in ``scenario``.
+
+    Parameters
+    ----------
+    cfg : ReferenceControllerConfig or LPVControllerConfig
+        A validated controller config (``cfg.type`` selects the builder).
+    turbine : wtftc.params.Turbine
+    scenario : wtftc.params.Scenario
+    root : Path
+        The results root: an LPV controller is read from (or synthesised into)
+        ``root/results/controllers/``.
+
+    Raises
+    ------
+    ConfigError
+        Unknown controller type.
+    """
+    kind = getattr(cfg, "type", None)
+    try:
+        builder = BUILDERS[kind]
+    except KeyError:
+        raise ConfigError(
+            [f"controller '{getattr(cfg, 'name', '?')}': type: unknown controller type "
+             f"'{kind}' (expected one of {', '.join(sorted(BUILDERS))})"]
+        ) from None
+    spec = builder(cfg, turbine, scenario, Path(root))
+    # every pitch controller runs with the turbine's torque law (partial load, issue 14)
+    return replace(spec, torque_params=torque_params(turbine, surface_for(turbine)))
