@@ -29,6 +29,7 @@ N_COLD = 3
 def _setup():
     import numpy as np
 
+    from wtftc.config import load_controller
     from wtftc.control.pi import reference_pi
     from wtftc.params import Scenario, Turbine
     from wtftc.turbine.aero import load_surface
@@ -36,7 +37,10 @@ def _setup():
 
     t = Turbine()
     op = operating_point(21.5, t, load_surface(t.aerodynamics))
-    pi = reference_pi(generator_torque=t.generator.rated_torque, beta0_deg=float(np.degrees(op.beta)))
+    cfg = load_controller("benchmark_pi")  # the benchmark gains
+    pi = reference_pi(kp=cfg.kp, ki=cfg.ki, rated_generator_speed=t.generator.rated_speed,
+                      beta_min_deg=t.pitch.min_angle_deg, beta_max_deg=t.pitch.max_angle_deg,
+                      generator_torque=t.generator.rated_torque, beta0_deg=float(np.degrees(op.beta)))
     return t, Scenario(duration=5000.0, seed=1), pi
 
 

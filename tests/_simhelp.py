@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wtftc.config import load_controller
 from wtftc.control.interface import KIND_CONSTANT, ControllerSpec
 from wtftc.control.pi import reference_pi
 from wtftc.params import Measurement, Scenario, Tower, Turbine, Wind
@@ -18,9 +19,20 @@ QUIET = Turbine(measurement=Measurement(enabled=False), tower=Tower(enabled=Fals
 CALM = Wind(turbulence_intensity=0.0, shear=False, tower_shadow=False)
 
 
+def benchmark_pi(turbine: Turbine, beta0_deg: float, **gains) -> ControllerSpec:
+    """The PI with the benchmark gains (``configs/controllers/benchmark_pi.yaml``; ``gains`` override
+    kp, ki) and the turbine's speed reference, pitch limits and rated torque."""
+    cfg = load_controller("benchmark_pi")
+    p = turbine.pitch
+    return reference_pi(kp=gains.get("kp", cfg.kp), ki=gains.get("ki", cfg.ki),
+                        rated_generator_speed=turbine.generator.rated_speed, beta_min_deg=p.min_angle_deg,
+                        beta_max_deg=p.max_angle_deg, generator_torque=turbine.generator.rated_torque,
+                        beta0_deg=beta0_deg)
+
+
 def pi_for(turbine: Turbine, v: float) -> ControllerSpec:
     op = operating_point(v, turbine, SURF)
-    return reference_pi(generator_torque=turbine.generator.rated_torque, beta0_deg=float(np.degrees(op.beta)))
+    return benchmark_pi(turbine, float(np.degrees(op.beta)))
 
 
 def constant(beta: float | tuple[float, float, float], torque: float) -> ControllerSpec:

@@ -10,7 +10,7 @@ import typer
 from typer.testing import CliRunner
 
 from wtftc import cli
-from wtftc.errors import ConfigError, NotYetImplemented
+from wtftc.errors import ConfigError
 
 runner = CliRunner()
 COMMANDS = ["validate", "config", "synthesize", "simulate", "verify", "tune", "table", "plot"]
@@ -61,10 +61,9 @@ def _invoke(exc: BaseException):
     "exc,code,text",
     [
         (ConfigError(["f.yaml:3: a.b: bad (got 1; expected 2)"]), 2, "f.yaml:3: a.b: bad (got 1; expected 2)"),
-        (NotYetImplemented("wtftc table", 4), 1, "wtftc table: not yet implemented (issue 4)"),
         (FileNotFoundError(2, "No such file", "results/x.h5"), 2, "file not found: results/x.h5"),
         (ModuleNotFoundError("No module named 'wtftc.lpv.verify'", name="wtftc.lpv.verify"), 1,
-         "wtftc.lpv.verify is not yet implemented (issue 5)"),
+         "internal error: ModuleNotFoundError"),  # a broken install is a bug, not a feature to come
         (ModuleNotFoundError("No module named 'dask'", name="dask"), 1, "missing dependency 'dask'"),
         (RuntimeError("kaboom"), 1, "internal error: RuntimeError: kaboom"),
     ],

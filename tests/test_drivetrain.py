@@ -6,7 +6,8 @@ import numpy as np
 from _simhelp import QUIET, SURF, calm, constant
 from scipy.optimize import curve_fit
 
-from wtftc.sim.kernel import drive_train_matrices, simulate
+from wtftc.sim.kernel import simulate
+from wtftc.turbine.drivetrain import drive_train_matrices
 from wtftc.turbine.operating_point import operating_point
 
 
@@ -23,7 +24,7 @@ def _paper_matrix(t):
 
 
 def test_drive_train_matrix_is_equations_2_to_4():
-    a, b = drive_train_matrices(QUIET)
+    a, b = drive_train_matrices(QUIET.drive_train)
     np.testing.assert_allclose(a, _paper_matrix(QUIET), rtol=1e-14)
     assert b[0, 0] == 1 / QUIET.drive_train.rotor_inertia and b[1, 1] == -1 / QUIET.drive_train.generator_inertia
 

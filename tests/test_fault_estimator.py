@@ -22,15 +22,14 @@ from _simhelp import RESULTS_ROOT
 
 from wtftc.control.fault_estimator import (
     FaultEstimatorSettings,
-    _disc,
     fault_estimator_params,
     fault_estimator_state0,
     fault_estimator_step,
     fault_estimator_weights,
     model_grid,
-    pitch_discretization,
 )
 from wtftc.params import PitchSystem
+from wtftc.turbine.pitch import pitch_discretization, pitch_discretization_nb
 
 PITCH = PitchSystem()
 TS = 0.01
@@ -184,7 +183,7 @@ def test_closed_form_discretisation_matches_matrix_exponential(alpha, delay):
     phi, ga, gb, m, f = pitch_discretization(th, z, TS, delay)
     assert m == int(math.floor(delay / TS + 1e-9))
     p2, a2, b2, tmp = np.empty(4), np.empty(2), np.empty(2), np.empty(4)
-    _disc(th, z, TS, f, p2, a2, b2, tmp)
+    pitch_discretization_nb(th, z, TS, f, p2, a2, b2, tmp)
     np.testing.assert_allclose(p2, phi.ravel(), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(a2, ga, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(b2, gb, rtol=1e-9, atol=1e-12)

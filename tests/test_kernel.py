@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from _simhelp import QUIET as QUIET_TURBINE
-from _simhelp import RESULTS_ROOT, SURF, TURBINE, calm, constant, pi_for
+from _simhelp import RESULTS_ROOT, SURF, TURBINE, benchmark_pi, calm, constant, pi_for
 
-from wtftc.control.pi import reference_pi
 from wtftc.params import AirContent, Measurement, Scenario, Turbine, Wind
 from wtftc.sim.kernel import X_B, X_TG, X_WG, X_WR, X_XT, prepare, simulate
 from wtftc.sim.reference import reference_simulate
@@ -94,8 +93,7 @@ def test_halving_the_step_changes_table1_metrics_by_less_than_0_1_percent(pct, d
         ctrl = pi_for(TURBINE, 21.5)
     else:
         op = operating_point(21.5, TURBINE, SURF)
-        ctrl = reference_pi(kp=2.0, ki=0.5, generator_torque=TURBINE.generator.rated_torque,
-                            beta0_deg=float(np.degrees(op.beta)))
+        ctrl = benchmark_pi(TURBINE, float(np.degrees(op.beta)), kp=2.0, ki=0.5)
     a = simulate(TURBINE, sc, ctrl, n_sub=1)
     b = simulate(TURBINE, sc, ctrl, n_sub=2)
     assert a.ok and b.ok
@@ -139,24 +137,6 @@ def test_result_shapes_and_decimation():
     assert r.theta_f_true[0] == pytest.approx(TURBINE.pitch.natural_frequency_fault_free**2)
     with pytest.raises(ValueError, match="decimation"):
         simulate(TURBINE, Scenario(duration=1.0), pi_for(TURBINE, 21.5), decimation=0)
-
-
-def test_matrix_exponential_matches_scipy():
-    import scipy.linalg
-
-    from wtftc.sim.kernel import _expm, _foh, drive_train_matrices, tower_matrices
-
-    for a, b in (drive_train_matrices(TURBINE), tower_matrices(TURBINE)):
-        for h in (0.01, 0.005):
-            n, m = b.shape
-            big = np.zeros((n + 2 * m, n + 2 * m))
-            big[:n, :n] = a * h
-            big[:n, n : n + m] = b * h
-            big[n : n + m, n + m :] = np.eye(m) * h
-            ref = scipy.linalg.expm(big)
-            np.testing.assert_allclose(_expm(big), ref, rtol=1e-12, atol=1e-15 * np.abs(ref).max())
-            phi, gam, _ = _foh(a, b, h)
-            np.testing.assert_allclose(phi, scipy.linalg.expm(a * h), rtol=1e-12, atol=1e-14)
 
 
 def test_blade_slamming_into_the_end_stop_stays_on_the_cp_surface():

@@ -1,7 +1,7 @@
 """The affine LPV model against finite-difference linearisations of the nonlinear plant.
 
 Nonlinear plant: aerodynamic torque (1) from :func:`wtftc.turbine.aero.aerodynamic_torque`,
-the drive train (2)-(4) from :func:`wtftc.sim.kernel.drive_train_matrices`, the pitch
+the drive train (2)-(4) from :func:`wtftc.turbine.drivetrain.drive_train_matrices`, the pitch
 system (5)-(6) with the true 2*zeta*omega_n, and the lag u_d standing for the delay t_d.
 
 Tolerance and why: the model uses affine fits in v of dT_a/domega_r, dT_a/dbeta,
@@ -19,8 +19,8 @@ import pytest
 
 from wtftc.lpv.model import build_lpv_model
 from wtftc.params import Turbine
-from wtftc.sim.kernel import drive_train_matrices
 from wtftc.turbine.aero import aerodynamic_torque, load_surface
+from wtftc.turbine.drivetrain import drive_train_matrices
 from wtftc.turbine.operating_point import operating_point
 
 TB = Turbine()
@@ -30,7 +30,7 @@ MODEL = build_lpv_model(TB, SURF)
 
 def _rhs(x, u, v, alpha):
     """Nonlinear f(x, u, v) for x = [omega_r, omega_g, theta_Delta, beta, beta_dot, u_d]."""
-    a, bm = drive_train_matrices(TB)
+    a, bm = drive_train_matrices(TB.drive_train)
     ta = float(aerodynamic_torque(v, x[0], x[3], TB, SURF))
     tg = TB.generator.rated_torque
     dt = a @ x[:3] + bm @ np.array([ta, tg])

@@ -27,7 +27,8 @@ def _y(omega_g, ts=0.01):
 
 
 def test_pi_step_matches_the_benchmark_law():
-    spec = reference_pi(generator_torque=3.2e4, beta0_deg=10.0)
+    spec = reference_pi(kp=4.0, ki=1.0, rated_generator_speed=162.0, beta_min_deg=-2.0, beta_max_deg=90.0,
+                        generator_torque=3.2e4, beta0_deg=10.0)  # the values of the hand computation below
     st = spec.state0.copy()
     u = np.zeros(N_U)
     pi_step(0.0, _y(163.0), st, spec.params, u)  # e = +1 rad/s
@@ -38,7 +39,8 @@ def test_pi_step_matches_the_benchmark_law():
 
 
 def test_pi_output_and_integrator_clamped_to_pitch_limits():
-    spec = reference_pi(generator_torque=3.2e4, beta0_deg=0.0)
+    spec = reference_pi(kp=4.0, ki=1.0, rated_generator_speed=162.0, beta_min_deg=-2.0, beta_max_deg=90.0,
+                        generator_torque=3.2e4, beta0_deg=0.0)
     st = spec.state0.copy()
     u = np.zeros(N_U)
     for _ in range(1000):

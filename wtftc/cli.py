@@ -1,18 +1,16 @@
 """The ``wtftc`` command line. The only module that talks to the user.
 
 Every command is one thin function: it parses options, calls one library
-function (imported lazily inside the body, so a module that does not exist
-yet cannot break ``wtftc --help``) and prints the result. Errors never show
-a traceback (set ``WTFTC_DEBUG=1`` to see one):
+function (imported lazily inside the body, so ``wtftc --help`` stays fast) and
+prints the result. Errors never show a traceback (set ``WTFTC_DEBUG=1`` to see
+one):
 
 - :class:`wtftc.errors.ConfigError`: one ``file:line: key: message`` line per
   problem on stderr, exit code 2;
-- :class:`wtftc.errors.NotYetImplemented`, or an import of a wtftc module that
-  does not exist yet: ``not yet implemented (issue N)``, exit code 1;
-- missing files and other expected errors: one line, exit code 1.
-
-To fill in a command: replace the ``raise NotYetImplemented(...)`` line of its
-body with the lazy import and the call; keep the signature.
+- a bad file or value the user gave (:class:`wtftc.errors.UsageError`, a
+  missing, directory or unreadable path): one line, exit code 2;
+- a missing optional dependency: one line naming it, exit code 1;
+- other expected errors: one line, exit code 1.
 """
 
 import enum
@@ -26,7 +24,7 @@ from typing import Annotated
 
 import typer
 
-from wtftc.errors import ConfigError, Interrupted, NotYetImplemented, UsageError, WtftcError
+from wtftc.errors import ConfigError, Interrupted, UsageError, WtftcError
 
 # cvxpy warns "Solution may be inaccurate" for status optimal_inaccurate; the CLI shows
 # that status as data in the synthesis/verify tables, so the line-numbered warning is noise.
@@ -61,35 +59,6 @@ config_app = typer.Typer(
     help="Inspect configurations.", no_args_is_help=True, pretty_exceptions_enable=False
 )
 app.add_typer(config_app, name="config")
-
-# Which issue brings a wtftc module that may not exist yet (for the error message).
-_MODULE_ISSUE = {
-    "wtftc.config": 2,
-    "wtftc.turbine": 3,
-    "wtftc.wind": 3,
-    "wtftc.sim.kernel": 3,
-    "wtftc.sim.result": 3,
-    "wtftc.sim.reference": 3,
-    "wtftc.plots": 3,
-    "wtftc.control.wind_estimator": 4,
-    "wtftc.control.factory": 4,
-    "wtftc.metrics": 4,
-    "wtftc.sim.runner": 4,
-    "wtftc.report": 4,
-    "wtftc.lpv": 5,
-    "wtftc.cache": 5,
-    "wtftc.control.fault_estimator": 7,
-    "wtftc.sim.sweep": 8,
-    "wtftc.sim.executors": 8,
-}
-
-
-def _issue_of(module: str) -> int | None:
-    for prefix, issue in sorted(_MODULE_ISSUE.items(), key=lambda kv: -len(kv[0])):
-        if module == prefix or module.startswith(prefix + "."):
-            return issue
-    return None
-
 
 def _err(line: str) -> None:
     typer.echo(line, err=True)
@@ -204,18 +173,11 @@ def _report(exc: Exception) -> int:
     if _is_user_file_error(exc):
         _err(f"wtftc: {exc}")
         return 2
-    if isinstance(exc, NotYetImplemented):
-        _err(str(exc))
-        return exc.exit_code
     if isinstance(exc, WtftcError):
         _err(f"wtftc: {exc}")
         return exc.exit_code
     if isinstance(exc, ImportError):
         mod = exc.name or ""
-        issue = _issue_of(mod)
-        if mod.startswith("wtftc") and issue is not None:
-            _err(f"wtftc: {mod} is not yet implemented (issue {issue})")
-            return 1
         if not mod.startswith("wtftc"):
             _err(f"wtftc: missing dependency '{mod}' ({exc}); try: pip install -e '.[dask]'")
             return 1

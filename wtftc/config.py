@@ -196,7 +196,7 @@ class LPVRuntime(Frozen):
         "(unstable with the estimator: v_hat depends on beta), -1: frozen at the initial wind; LPV engineer",
     )
     fault_estimator: FaultEstimatorSettings = Field(
-        FaultEstimatorSettings(), description="fault diagnosis settings (issue 7, docs/diagnosis.md)"
+        FaultEstimatorSettings(), description="fault diagnosis settings (docs/diagnosis.md)"
     )
 
 
@@ -216,7 +216,7 @@ class LPVControllerConfig(Frozen):
     synthesis_of: str | None = Field(
         None, exclude=True,
         description="reuse the synthesised controller of this LPV config (e.g. aftc) and change only `runtime` "
-        "(e.g. the oracle theta_f); no second synthesis; left out of the cache key (issue 7, docs/diagnosis.md)",
+        "(e.g. the oracle theta_f); no second synthesis; left out of the cache key (docs/diagnosis.md)",
     )
 
     @model_validator(mode="after")

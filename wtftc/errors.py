@@ -8,7 +8,7 @@ expected ...)``.
 
 from __future__ import annotations
 
-__all__ = ["WtftcError", "UsageError", "ConfigError", "NotYetImplemented", "Interrupted"]
+__all__ = ["WtftcError", "UsageError", "ConfigError", "Interrupted"]
 
 
 class WtftcError(Exception):
@@ -50,22 +50,3 @@ class ConfigError(WtftcError, ValueError):
             problems = [problems]
         self.problems: list[str] = list(problems)
         super().__init__("\n".join(self.problems))
-
-
-class NotYetImplemented(WtftcError):
-    """A command or feature whose library part lands in a later issue.
-
-    Parameters
-    ----------
-    what : str
-        What is missing (``"wtftc synthesize"``).
-    issue : int
-        The issue that implements it.
-    """
-
-    exit_code = 1
-
-    def __init__(self, what: str, issue: int):
-        self.what = what
-        self.issue = issue
-        super().__init__(f"{what}: not yet implemented (issue {issue})")

@@ -124,7 +124,7 @@ class PitchSystem(Frozen):
         return math.radians(self.max_angle_deg)
 
     def alpha_from_air_content(self, air_content_pct: float) -> float:
-        """Fault level alpha [-] for an air content [%]; linear, NOTES section 1."""
+        """Fault level alpha [-] for an air content [%]; linear, design notes section 1 (docs/design-notes.md)."""
         lo, hi = self.air_content_fault_free_pct, self.air_content_high_air_pct
         return (air_content_pct - lo) / (hi - lo)
 
@@ -135,6 +135,11 @@ class PitchSystem(Frozen):
     def omega_n(self, alpha: float) -> float:
         """Natural frequency omega_n(alpha) [rad/s], paper (6b)."""
         return (1.0 - alpha) * self.natural_frequency_fault_free + alpha * self.natural_frequency_high_air  # (6b)
+
+    def alpha_from_omega_n(self, omega_n):
+        """Fault level alpha [-] of a natural frequency omega_n [rad/s] (a float or an array): (6b) inverted."""
+        wn0, wnha = self.natural_frequency_fault_free, self.natural_frequency_high_air
+        return (wn0 - omega_n) / (wn0 - wnha)  # (6b) inverted
 
 
 class Converter(Frozen):
@@ -323,7 +328,7 @@ class AirContent(Frozen):
         return self
 
     def alpha(self, t: float, pitch: PitchSystem) -> float:
-        """Fault level alpha(t) [-] at time t [s]; linear in air content (NOTES 1)."""
+        """Fault level alpha(t) [-] at time t [s]; linear in air content (docs/design-notes.md, section 1)."""
         def _a(pct: float | None, a: float | None) -> float:
             return a if a is not None else pitch.alpha_from_air_content(pct)  # type: ignore[arg-type]
 
@@ -343,7 +348,7 @@ class AirContent(Frozen):
 
 
 class DiagnosisError(Frozen):
-    """An error of the fault diagnosis, applied to theta_f_hat inside the AFTC (issue 7).
+    """An error of the fault diagnosis, applied to theta_f_hat inside the AFTC (docs/diagnosis.md).
 
     The AFTC schedules on theta_f = omega_n^2; this corrupts what it sees.
     kind = 'none': the estimate as is; 'bias': theta_f_hat*(1 + bias_fraction)
@@ -408,7 +413,7 @@ class Scenario(Frozen):
         None, description="three per-blade timelines; overrides air_content"
     )
     diagnosis_error: DiagnosisError | None = Field(
-        None, description="error applied to the AFTC's fault estimate (issue 7); None: none"
+        None, description="error applied to the AFTC's fault estimate (docs/diagnosis.md); None: none"
     )
 
     @model_validator(mode="after")

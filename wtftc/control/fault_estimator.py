@@ -98,6 +98,7 @@ import scipy.linalg
 
 from wtftc.control.fault_estimator_settings import FaultEstimatorSettings
 from wtftc.params import Measurement, PitchSystem
+from wtftc.turbine.pitch import pitch_discretization, pitch_discretization_nb, zeta_of_theta
 
 __all__ = [
     "FaultEstimatorSettings",
@@ -152,73 +153,6 @@ _S_EST = 4  # last estimate [rad^2/s^2]
 _S_BUF = 5  # input buffer, most recent first (length m + 2)
 
 
-def _continuous(theta: float, zeta: float) -> tuple[np.ndarray, np.ndarray]:
-    wn = math.sqrt(theta)
-    a = np.array([[0.0, 1.0], [-theta, -2.0 * zeta * wn]])  # (5)
-    b = np.array([0.0, theta])
-    return a, b
-
-
-def _zoh(a: np.ndarray, b: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
-    """exp(A tau) and int_0^tau exp(A s) ds B by the augmented matrix exponential."""
-    n = a.shape[0]
-    m = np.zeros((n + 1, n + 1))
-    m[:n, :n] = a * tau
-    m[:n, n] = b * tau
-    e = scipy.linalg.expm(m)
-    return e[:n, :n], e[:n, n]
-
-
-def pitch_discretization(
-    theta: float, zeta: float, sample_time: float, delay: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
-    """Exact ZOH discretisation of the pitch model (5) with a reference delay.
-
-    Parameters
-    ----------
-    theta : float
-        omega_n^2 [rad^2/s^2].
-    zeta : float
-        Damping ratio [-].
-    sample_time : float
-        T_s [s].
-    delay : float
-        t_d [s], written t_d = (m + f) T_s with integer m >= 0, 0 <= f < 1.
-
-    Returns
-    -------
-    phi : numpy.ndarray
-        (2, 2) state transition exp(A T_s).
-    gam_a : numpy.ndarray
-        (2,) input vector of u_{k-2-m} (acts over the first f T_s).
-    gam_b : numpy.ndarray
-        (2,) input vector of u_{k-1-m} (acts over the last (1-f) T_s).
-    m : int
-        Whole samples of delay.
-    f : float
-        Fractional delay [-].
-
-    Notes
-    -----
-    x_k = phi x_{k-1} + gam_a u_{k-2-m} + gam_b u_{k-1-m}, where u_j is the
-    reference sent at sample j and held for one sample.
-    """
-    ratio = delay / sample_time
-    m = int(math.floor(ratio + 1e-9))
-    f = max(ratio - m, 0.0)
-    if f < 1e-9:
-        f = 0.0
-    a, b = _continuous(theta, zeta)
-    phi, _ = _zoh(a, b, sample_time)
-    e_late, gam_b = _zoh(a, b, (1.0 - f) * sample_time)
-    if f > 0.0:
-        _, g_early = _zoh(a, b, f * sample_time)
-        gam_a = e_late @ g_early
-    else:
-        gam_a = np.zeros(2)
-    return phi, gam_a, gam_b, m, f
-
-
 def _process_noise(q: float, ts: float) -> np.ndarray:
     return q * np.array([[ts**3 / 3.0, ts**2 / 2.0], [ts**2 / 2.0, ts]])
 
@@ -234,8 +168,7 @@ def model_grid(pitch: PitchSystem, settings: FaultEstimatorSettings) -> tuple[np
             th = np.linspace(hi, lo, n)
         else:
             th = np.geomspace(hi, lo, n)
-        wn0, wnha = pitch.natural_frequency_fault_free, pitch.natural_frequency_high_air
-        alpha = (wn0 - np.sqrt(th)) / (wn0 - wnha)  # inverse of (6b)
+        alpha = pitch.alpha_from_omega_n(np.sqrt(th))  # (6b) inverted
     theta = np.array([pitch.omega_n(float(a)) ** 2 for a in alpha])
     return alpha, theta
 
@@ -374,56 +307,8 @@ def fault_estimator_state0(params: np.ndarray) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def _expm2(theta, zeta, tau, out):
-    """exp(A tau) of (5) in closed form; out = [E00, E01, E10, E11]."""
-    wn = math.sqrt(theta)
-    sig = -zeta * wn
-    d = zeta * zeta - 1.0
-    if d < -1e-12:
-        wd = wn * math.sqrt(-d)
-        c = math.cos(wd * tau)
-        s = math.sin(wd * tau) / wd
-    elif d > 1e-12:
-        wd = wn * math.sqrt(d)
-        c = math.cosh(wd * tau)
-        s = math.sinh(wd * tau) / wd
-    else:
-        c = 1.0
-        s = tau
-    ex = math.exp(sig * tau)
-    # exp(A t) = e^{sig t} [c I + s (A - sig I)], A = [[0, 1], [-wn^2, -2 zeta wn]]
-    out[0] = ex * (c - s * sig)
-    out[1] = ex * s
-    out[2] = ex * s * (-theta)
-    out[3] = ex * (c + s * (-2.0 * zeta * wn - sig))
-
-
-@nb.njit(cache=True)
-def _disc(theta, zeta, ts, f, phi, ga, gb, tmp):
-    """Exact ZOH discretisation of (5) with fractional delay f (njit twin of pitch_discretization)."""
-    _expm2(theta, zeta, ts, phi)
-    # int_0^tau e^{As} ds B = (e^{A tau} - I) A^-1 B, A^-1 B = [-1, 0]'
-    _expm2(theta, zeta, (1.0 - f) * ts, tmp)
-    gb[0] = 1.0 - tmp[0]
-    gb[1] = -tmp[2]
-    if f > 0.0:
-        e = np.empty(4)
-        _expm2(theta, zeta, f * ts, e)
-        g0 = 1.0 - e[0]
-        g1 = -e[2]
-        ga[0] = tmp[0] * g0 + tmp[1] * g1
-        ga[1] = tmp[2] * g0 + tmp[3] * g1
-    else:
-        ga[0] = 0.0
-        ga[1] = 0.0
-
-
-@nb.njit(cache=True)
 def _zeta_of_theta(theta, params):
-    wn0 = params[_P_WN0]
-    wnha = params[_P_WNHA]
-    a = (wn0 - math.sqrt(theta)) / (wn0 - wnha)  # inverse of (6b)
-    return (1.0 - a) * params[_P_Z0] + a * params[_P_ZHA]  # (6a)
+    return zeta_of_theta(theta, params[_P_WN0], params[_P_WNHA], params[_P_Z0], params[_P_ZHA])  # (6)
 
 
 @nb.njit(cache=True)
@@ -592,12 +477,12 @@ def _ekf_step(y, state, params, u_a, u_b, learn, first):
     phim = np.empty(4)
     gam = np.empty(2)
     gbm = np.empty(2)
-    _disc(th, _zeta_of_theta(th, params), ts, f, phi, ga, gb, tmp)
+    pitch_discretization_nb(th, _zeta_of_theta(th, params), ts, f, phi, ga, gb, tmp)
     h = 1e-3 * th
     thp = th + h
     thm = th - h
-    _disc(thp, _zeta_of_theta(thp, params), ts, f, phip, gap, gbp, tmp)
-    _disc(thm, _zeta_of_theta(thm, params), ts, f, phim, gam, gbm, tmp)
+    pitch_discretization_nb(thp, _zeta_of_theta(thp, params), ts, f, phip, gap, gbp, tmp)
+    pitch_discretization_nb(thm, _zeta_of_theta(thm, params), ts, f, phim, gam, gbm, tmp)
     fm = np.zeros((7, 7))
     fm[6, 6] = 1.0
     use = np.zeros(3, dtype=np.bool_)

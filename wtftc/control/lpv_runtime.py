@@ -23,7 +23,7 @@ At every sample (100 Hz):
    (conditional-update anti-windup; below-rated gusts drive the pitch to beta_min).
    Issue 14, partial load: once the reference is clipped at beta_min with the measured
    omega_g below omega_g,nom (the torque law of :mod:`wtftc.control.torque` then sets the
-   speed), a latch (state n + 3) holds the output at beta_min until omega_g reaches
+   speed), a latch (state n + S_LATCH) holds the output at beta_min until omega_g reaches
    omega_g,nom, and the controller state tracks the equilibrium that outputs beta_min
    (:func:`_tracking_state`, bumpless transfer), so the pitch takes over from beta_min.
    Without it the conditional update accepted every noisy step "toward the range" and
@@ -40,34 +40,20 @@ dbeta_op/dv ~ 0.019 rad/(m/s): loop gain ~0.84), measured over 1000 s of
 nominal7: rms speed error 1.35 rad/s unfiltered, 0.47 rad/s with 30 s, 0.48
 frozen. The controller's near-integral action (W_S) absorbs the slow rest.
 
-Parameter vector layout (``params``, float64), header of ``_H`` entries, then blocks:
+Parameter vector layout (``params``, float64): a header of ``N_HEADER`` entries named by the
+``H_*`` constants below (with their units), then blocks:
 
-    0 n (controller order)   1 n_traj   2 wind_source (0 oracle, 1 estimator)
-    3 fault_source (0 oracle, 1 estimator, 2 fixed at the fault-free value)
-    4 omega_g,nom  5 omega_r,nom  6 T_g  7 beta_min  8 beta_max [rad]
-    9 v centre  10 v half width  11 f centre  12 f half width
-    13 T_y0  14 T_y1  15 T_y2  16 T_u   17 discretisation (0 tustin, 1 zoh)
-    18 offset wind-estimator params  19 its length
-    20 offset fault-estimator params 21 its length
-    22 offset wind-estimator state (in ``state``)  23 its length
-    24 offset fault-estimator state  25 its length
-    26 offset matrices  27 v range lo  28 v range hi  29 f lo  30 f hi
-    31 tau_offset [s]: wind used for the trajectory offsets (0: v_hat, > 0: low-pass, < 0: v0)
-    32 offset diagnosis-error params  33 its length (0: no diagnosis error)
-    34 offset diagnosis-error state (in ``state``)  35 its length
-    then trajectory v [n_traj], beta [n_traj]; matrices (C order):
+    trajectory v [n_traj], beta [n_traj]; matrices (C order):
     X, Y0, Y1, Y2, Ah0..2, Bh0..2 (n x 3), Ch0..2 (1 x n), Dh0..2 (1 x 3),
     A0, A1, A2, B2 (n x 1), C2 (3 x n); then the estimator and diagnosis-error parameters.
 
 State vector: [x_c (n), beta_ref_prev, v_off, theta_f, partial-load latch (0/1), wind estimator state, fault estimator
-state, diagnosis-error state]. ``theta_f`` (index n + 2, also ``spec.info["theta_f_index"]``) is
+state, diagnosis-error state]. ``theta_f`` (index n + S_THETA_F, also ``spec.info["theta_f_index"]``) is
 the fault parameter the controller scheduled on at the last sample [rad^2/s^2], after the
 diagnosis error and the clip: the kernel does not record it, so tests read it from the state.
 """
 
 from __future__ import annotations
-
-import math
 
 import numba as nb
 import numpy as np
@@ -88,9 +74,51 @@ from wtftc.control.interface import (
 )
 from wtftc.control.wind_estimator import wind_estimator_step
 
-__all__ = ["lpv_step", "lpv_params"]
+__all__ = ["lpv_step", "lpv_params", "controller_at", "discretize_nb"]
 
-_H = 36
+# --- parameter header layout (float64, N_HEADER entries; the blocks follow)
+H_N = 0  # controller order n [-]
+H_N_TRAJ = 1  # trajectory points n_traj [-]
+H_WIND_SOURCE = 2  # wind source: 0 oracle, 1 estimator
+H_FAULT_SOURCE = 3  # fault source: 0 oracle, 1 estimator, 2 fixed at the fault-free value (PFTC)
+H_OMEGA_G_NOM = 4  # omega_g,nom [rad/s]
+H_OMEGA_R_NOM = 5  # omega_r,nom [rad/s]
+H_T_G = 6  # T_g, the constant full-load torque [N m]
+H_BETA_MIN = 7  # beta_min [rad]
+H_BETA_MAX = 8  # beta_max [rad]
+H_V_CENTRE = 9  # v centre [m/s]
+H_V_HALF = 10  # v half width [m/s]
+H_F_CENTRE = 11  # theta_f centre [rad^2/s^2]
+H_F_HALF = 12  # theta_f half width [rad^2/s^2]
+H_T_Y = 13  # T_y, 3 entries: output scaling [rad/s, rad/s, rad]
+H_T_U = 16  # T_u: input scaling [rad]
+H_DISCRETIZATION = 17  # discretisation: 0 Tustin, 1 ZOH
+H_WIND_PARAMS = 18  # offset of the wind-estimator params
+H_WIND_PARAMS_LEN = 19  # their length
+H_FAULT_PARAMS = 20  # offset of the fault-estimator params
+H_FAULT_PARAMS_LEN = 21  # their length (0: not packed)
+H_WIND_STATE = 22  # offset of the wind-estimator state (in ``state``)
+H_WIND_STATE_LEN = 23  # its length
+H_FAULT_STATE = 24  # offset of the fault-estimator state (in ``state``)
+H_FAULT_STATE_LEN = 25  # its length
+H_MATRICES = 26  # offset of the matrices
+H_V_LO = 27  # v range lo [m/s]
+H_V_HI = 28  # v range hi [m/s]
+H_F_LO = 29  # theta_f range lo [rad^2/s^2]
+H_F_HI = 30  # theta_f range hi [rad^2/s^2]
+H_TAU_OFFSET = 31  # tau_offset [s]: wind used for the trajectory offsets (0: v_hat, > 0: low-pass, < 0: v0)
+H_DIAG_PARAMS = 32  # offset of the diagnosis-error params
+H_DIAG_PARAMS_LEN = 33  # their length (0: no diagnosis error)
+H_DIAG_STATE = 34  # offset of the diagnosis-error state (in ``state``)
+H_DIAG_STATE_LEN = 35  # its length
+N_HEADER = 36
+
+# --- state layout after the controller state x_c (index n + S_*)
+S_BETA_REF = 0  # the last collective beta_ref [rad]
+S_V_OFF = 1  # the wind of the trajectory offsets [m/s]
+S_THETA_F = 2  # theta_f scheduled on at the last sample [rad^2/s^2]
+S_LATCH = 3  # partial-load latch (0/1)
+N_S_EXTRA = 4  # then the wind estimator, fault estimator and diagnosis-error states
 _NY = 3
 
 
@@ -101,9 +129,13 @@ def _mat(params, off, r, c):
 
 @nb.njit(cache=True)
 def controller_at(params, t0, t1):
-    """Continuous (Ac, Bc, Cc, Dc) at normalised (theta_op, theta_f) by (24), N = I."""
-    n = int(params[0])
-    off = int(params[26])
+    """Continuous (Ac, Bc, Cc, Dc) at normalised (theta_op, theta_f) by (24), N = I.
+
+    Compiled twin of :func:`wtftc.lpv.realize.controller_matrices` (the X-constant case),
+    pinned to it by ``tests/test_realize_twins.py``.
+    """
+    n = int(params[H_N])
+    off = int(params[H_MATRICES])
     X, off = _mat(params, off, n, n)
     Y0, off = _mat(params, off, n, n)
     Y1, off = _mat(params, off, n, n)
@@ -139,7 +171,8 @@ def controller_at(params, t0, t1):
 
 
 @nb.njit(cache=True)
-def _discretize(Ac, Bc, Cc, Dc, h, method):
+def discretize_nb(Ac, Bc, Cc, Dc, h, method):
+    """Compiled twin of :func:`wtftc.lpv.realize.discretize`: method 0 Tustin, 1 ZOH (``tests/test_realize_twins.py``)."""
     n = Ac.shape[0]
     if method == 0:  # Tustin
         mi = np.linalg.inv(np.eye(n) - 0.5 * h * Ac)
@@ -199,69 +232,69 @@ def _tracking_state(Ad, Bd, Cd, Dd, ys, u_t):
 @nb.njit(cache=True)
 def lpv_step(t, y, state, params, u):
     """Kernel step of the LPV controller; layouts in the module docstring."""
-    n = int(params[0])
-    nt = int(params[1])
+    n = int(params[H_N])
+    nt = int(params[H_N_TRAJ])
     h = y[Y_TS]
-    tv = params[_H : _H + nt]
-    tb = params[_H + nt : _H + 2 * nt]
+    tv = params[N_HEADER : N_HEADER + nt]
+    tb = params[N_HEADER + nt : N_HEADER + 2 * nt]
     # 1. scheduling parameters
-    if params[2] > 0.5:
-        wo, wl = int(params[18]), int(params[19])
-        so, sl = int(params[22]), int(params[23])
+    if params[H_WIND_SOURCE] > 0.5:
+        wo, wl = int(params[H_WIND_PARAMS]), int(params[H_WIND_PARAMS_LEN])
+        so, sl = int(params[H_WIND_STATE]), int(params[H_WIND_STATE_LEN])
         v = wind_estimator_step(y, state[so : so + sl], params[wo : wo + wl])
     else:
         v = y[Y_V_TRUE]
     f_hat = 0.0
-    if params[21] > 0.5:  # the estimator always runs when packed (its state stays current)
-        fo, fl = int(params[20]), int(params[21])
-        so, sl = int(params[24]), int(params[25])
-        f_hat = fault_estimator_step(y, state[n], state[so : so + sl], params[fo : fo + fl])
-    if params[3] > 1.5:  # PFTC: fixed at the fault-free value, no diagnosis
-        f = params[30]
+    if params[H_FAULT_PARAMS_LEN] > 0.5:  # the estimator always runs when packed (its state stays current)
+        fo, fl = int(params[H_FAULT_PARAMS]), int(params[H_FAULT_PARAMS_LEN])
+        so, sl = int(params[H_FAULT_STATE]), int(params[H_FAULT_STATE_LEN])
+        f_hat = fault_estimator_step(y, state[n + S_BETA_REF], state[so : so + sl], params[fo : fo + fl])
+    if params[H_FAULT_SOURCE] > 1.5:  # PFTC: fixed at the fault-free value, no diagnosis
+        f = params[H_F_HI]
     else:
-        f = f_hat if params[3] > 0.5 else y[Y_THETA_F_TRUE]
-        if params[33] > 0.5:  # the scenario's diagnosis error, on whichever source
-            do, dl = int(params[32]), int(params[33])
-            so, sl = int(params[34]), int(params[35])
+        f = f_hat if params[H_FAULT_SOURCE] > 0.5 else y[Y_THETA_F_TRUE]
+        if params[H_DIAG_PARAMS_LEN] > 0.5:  # the scenario's diagnosis error, on whichever source
+            do, dl = int(params[H_DIAG_PARAMS]), int(params[H_DIAG_PARAMS_LEN])
+            so, sl = int(params[H_DIAG_STATE]), int(params[H_DIAG_STATE_LEN])
             f = apply_diagnosis_error(t, f, state[so : so + sl], params[do : do + dl])
-    v = min(max(v, params[27]), params[28])
-    f = min(max(f, params[29]), params[30])
-    state[n + 2] = f
-    t0 = (v - params[9]) / params[10]
-    t1 = (f - params[11]) / params[12]
+    v = min(max(v, params[H_V_LO]), params[H_V_HI])
+    f = min(max(f, params[H_F_LO]), params[H_F_HI])
+    state[n + S_THETA_F] = f
+    t0 = (v - params[H_V_CENTRE]) / params[H_V_HALF]
+    t1 = (f - params[H_F_CENTRE]) / params[H_F_HALF]
     # 2. controller at theta, discretised
     Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
-    Ad, Bd, Cd, Dd = _discretize(Ac, Bc, Cc, Dc, h, int(params[17]))
+    Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, int(params[H_DISCRETIZATION]))
     # 3. deviations from the trajectory point at the offset wind v_off: v itself (tau = 0),
     # a first-order low-pass of v (tau > 0), or frozen at the initial wind (tau < 0)
-    tau = params[31]
+    tau = params[H_TAU_OFFSET]
     if tau > 0.0:
-        state[n + 1] += (h / (tau + h)) * (v - state[n + 1])
+        state[n + S_V_OFF] += (h / (tau + h)) * (v - state[n + S_V_OFF])
     elif tau == 0.0:
-        state[n + 1] = v
-    b_op = interp(state[n + 1], tv, tb)
+        state[n + S_V_OFF] = v
+    b_op = interp(state[n + S_V_OFF], tv, tb)
     ys = np.empty(_NY)
-    ys[0] = (y[Y_OMEGA_G] - params[4]) / params[13]
-    ys[1] = (y[Y_OMEGA_R] - params[5]) / params[14]
-    ys[2] = ((y[Y_BETA1] + y[Y_BETA2] + y[Y_BETA3]) / 3.0 - b_op) / params[15]
+    ys[0] = (y[Y_OMEGA_G] - params[H_OMEGA_G_NOM]) / params[H_T_Y]
+    ys[1] = (y[Y_OMEGA_R] - params[H_OMEGA_R_NOM]) / params[H_T_Y + 1]
+    ys[2] = ((y[Y_BETA1] + y[Y_BETA2] + y[Y_BETA3]) / 3.0 - b_op) / params[H_T_Y + 2]
     xc = state[:n].copy()
     us = (Cd @ xc)[0] + (Dd @ ys)[0]
     # 4. output; anti-windup by conditional update: the controller state is held while the
     # reference is clipped at a pitch limit and the update would push further into it
-    br = b_op + params[16] * us
-    clipped = min(max(br, params[7]), params[8])
+    br = b_op + params[H_T_U] * us
+    clipped = min(max(br, params[H_BETA_MIN]), params[H_BETA_MAX])
     # issue 14, partial load: latched at beta_min from the first clipped sample below rated
     # speed until omega_g reaches omega_g,nom; output held, state frozen (module docstring, 4.)
-    ip = n + 3  # the latch
-    if state[ip] > 0.5 and y[Y_OMEGA_G] < params[4]:
-        clipped = params[7]
+    ip = n + S_LATCH
+    if state[ip] > 0.5 and y[Y_OMEGA_G] < params[H_OMEGA_G_NOM]:
+        clipped = params[H_BETA_MIN]
         br = clipped
-    elif br < params[7] and y[Y_OMEGA_G] < params[4]:
+    elif br < params[H_BETA_MIN] and y[Y_OMEGA_G] < params[H_OMEGA_G_NOM]:
         state[ip] = 1.0
     else:
         state[ip] = 0.0
     if state[ip] > 0.5:
-        state[:n] = _tracking_state(Ad, Bd, Cd, Dd, ys, (params[7] - b_op) / params[16])
+        state[:n] = _tracking_state(Ad, Bd, Cd, Dd, ys, (params[H_BETA_MIN] - b_op) / params[H_T_U])
     elif clipped == br:
         state[:n] = Ad @ xc + Bd @ ys
     else:
@@ -270,11 +303,11 @@ def lpv_step(t, y, state, params, u):
         if (br > clipped and un < (Cd @ xc)[0]) or (br < clipped and un > (Cd @ xc)[0]):
             state[:n] = xn  # moves back toward the admissible range
     br = clipped
-    state[n] = br
+    state[n + S_BETA_REF] = br
     u[0] = br
     u[1] = br
     u[2] = br
-    u[U_T_G] = params[6]
+    u[U_T_G] = params[H_T_G]
 
 
 def _pack(ctrl) -> tuple[np.ndarray, int]:
@@ -314,16 +347,20 @@ def _pack(ctrl) -> tuple[np.ndarray, int]:
 def lpv_params(
     ctrl,
     *,
+    beta_limits: tuple[float, float],
     wind_source: str = "oracle",
     fault_source: str = "oracle",
     discretization: str = "tustin",
-    beta_limits: tuple[float, float] = (math.radians(-2.0), math.radians(90.0)),
     wind_params: np.ndarray | None = None,
     fault_params: np.ndarray | None = None,
     diagnosis_params: np.ndarray | None = None,
     offset_time_constant: float = 0.0,
 ) -> tuple[np.ndarray, int]:
-    """Pack a :class:`wtftc.lpv.controller.LoadedController` for :func:`lpv_step`; returns (params, n)."""
+    """Pack a :class:`wtftc.lpv.controller.LoadedController` for :func:`lpv_step`; returns (params, n).
+
+    ``beta_limits`` is the pitch range (beta_min, beta_max) [rad] (``turbine.pitch``); the
+    layout is the ``H_*`` header, then the blocks (module docstring).
+    """
     mats, n = _pack(ctrl)
     tr = ctrl.trajectory
     (vlo, vhi), (flo, fhi) = ctrl.parameters[0].range, ctrl.parameters[1].range
@@ -332,25 +369,25 @@ def lpv_params(
     fp = np.zeros(0) if fault_params is None else np.asarray(fault_params, float)
     dp = np.zeros(0) if diagnosis_params is None else np.asarray(diagnosis_params, float)
     nt = len(tr["v"])
-    h = np.zeros(_H)
-    h[0], h[1] = n, nt
-    h[2] = {"oracle": 0.0, "estimator": 1.0}[wind_source]
-    h[3] = {"oracle": 0.0, "estimator": 1.0, "fault_free": 2.0}[fault_source]
-    h[4], h[5], h[6] = tr["omega_g_nom"], tr["omega_r_nom"], tr["T_g"]
-    h[7], h[8] = beta_limits
-    h[9], h[10] = 0.5 * (vlo + vhi), 0.5 * (vhi - vlo)
-    h[11], h[12] = 0.5 * (flo + fhi), 0.5 * (fhi - flo)
-    h[13:16] = Ty
-    h[16] = Tu[0]
-    h[17] = {"tustin": 0.0, "zoh": 1.0}[discretization]
-    off_m = _H + 2 * nt
+    h = np.zeros(N_HEADER)
+    h[H_N], h[H_N_TRAJ] = n, nt
+    h[H_WIND_SOURCE] = {"oracle": 0.0, "estimator": 1.0}[wind_source]
+    h[H_FAULT_SOURCE] = {"oracle": 0.0, "estimator": 1.0, "fault_free": 2.0}[fault_source]
+    h[H_OMEGA_G_NOM], h[H_OMEGA_R_NOM], h[H_T_G] = tr["omega_g_nom"], tr["omega_r_nom"], tr["T_g"]
+    h[H_BETA_MIN], h[H_BETA_MAX] = beta_limits
+    h[H_V_CENTRE], h[H_V_HALF] = 0.5 * (vlo + vhi), 0.5 * (vhi - vlo)
+    h[H_F_CENTRE], h[H_F_HALF] = 0.5 * (flo + fhi), 0.5 * (fhi - flo)
+    h[H_T_Y : H_T_Y + 3] = Ty
+    h[H_T_U] = Tu[0]
+    h[H_DISCRETIZATION] = {"tustin": 0.0, "zoh": 1.0}[discretization]
+    off_m = N_HEADER + 2 * nt
     off_w = off_m + mats.size
     off_f = off_w + wp.size
     off_d = off_f + fp.size
-    h[18], h[19] = off_w, wp.size
-    h[20], h[21] = off_f, fp.size
-    h[32], h[33] = off_d, dp.size
-    h[26] = off_m
-    h[27], h[28], h[29], h[30] = vlo, vhi, flo, fhi
-    h[31] = offset_time_constant
+    h[H_WIND_PARAMS], h[H_WIND_PARAMS_LEN] = off_w, wp.size
+    h[H_FAULT_PARAMS], h[H_FAULT_PARAMS_LEN] = off_f, fp.size
+    h[H_DIAG_PARAMS], h[H_DIAG_PARAMS_LEN] = off_d, dp.size
+    h[H_MATRICES] = off_m
+    h[H_V_LO], h[H_V_HI], h[H_F_LO], h[H_F_HI] = vlo, vhi, flo, fhi
+    h[H_TAU_OFFSET] = offset_time_constant
     return np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp, dp]).astype(np.float64), n

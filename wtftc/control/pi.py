@@ -75,11 +75,11 @@ def pi_step(t, y, state, params, u):
 
 def reference_pi(
     *,
-    kp: float = 4.0,
-    ki: float = 1.0,
-    rated_generator_speed: float = 162.0,
-    beta_min_deg: float = -2.0,
-    beta_max_deg: float = 90.0,
+    kp: float,
+    ki: float,
+    rated_generator_speed: float,
+    beta_min_deg: float,
+    beta_max_deg: float,
     generator_torque: float,
     beta0_deg: float = 0.0,
     schedule_beta_deg: np.ndarray | None = None,
@@ -87,6 +87,9 @@ def reference_pi(
     name: str = "reference",
 ) -> ControllerSpec:
     """Build the kernel spec of the reference PI.
+
+    Every value comes from the caller (the config, the turbine): no default is
+    written here a second time (:func:`reference_pi_from_config`).
 
     Parameters
     ----------

@@ -45,6 +45,7 @@ import numba as nb
 import numpy as np
 
 from wtftc.params import Turbine
+from wtftc.turbine.drivetrain import steady_twist
 
 __all__ = [
     "TQ_ENABLED", "TQ_K", "TQ_W2", "TQ_W3", "TQ_TRATED", "N_TQ",
@@ -189,5 +190,5 @@ def steady_state(v: float, turbine: Turbine, surface) -> SteadyState:
     j = int(idx[0])
     wg = float(brentq(g, grid[j + 1], grid[j], xtol=1e-12))
     tg = float(torque_law(wg, p))
-    theta = ng * (d.generator_friction * wg + tg) / (d.efficiency * d.torsion_stiffness)  # (3) at rest
+    theta = steady_twist(d, wg, tg)  # (3) at rest
     return SteadyState(v=float(v), omega_r=wg / ng, omega_g=wg, beta=beta, T_g=tg, theta_delta=theta)

@@ -1,4 +1,4 @@
-"""Effective wind speed estimator (paper ref. [13]; NOTES section 6).
+"""Effective wind speed estimator (paper ref. [13]; design notes section 6 (docs/design-notes.md)).
 
 Two stages, run at every sample inside the simulation kernel:
 
@@ -52,8 +52,10 @@ import numpy as np
 import scipy.linalg as sla
 
 from wtftc.control.interface import Y_BETA1, Y_BETA2, Y_BETA3, Y_OMEGA_G, Y_OMEGA_R, Y_T_G
+from wtftc.discretize import zoh
 from wtftc.params import Turbine
 from wtftc.turbine.aero import cp_ct_eval
+from wtftc.turbine.drivetrain import drive_train_matrices
 
 __all__ = [
     "drive_train_observer_model",
@@ -62,9 +64,11 @@ __all__ = [
     "wind_estimator_step",
     "invert_aero_torque",
     "N_STATE",
+    "WS_V_HAT",
 ]
 
 N_STATE = 7
+WS_V_HAT = 5  # v_hat [m/s] in the state vector (the kernel records it, issue 16)
 _H = 15  # start of A_d
 _OFF_B = _H + 16
 _OFF_K = _OFF_B + 4
@@ -88,25 +92,14 @@ def drive_train_observer_model(turbine: Turbine) -> tuple[np.ndarray, np.ndarray
     eta_dt multiplies the shaft torque that reaches the generator, as in the
     benchmark; the paper has eta_dt = 1.
     """
-    d = turbine.drive_train
-    jr, jg, k, b = d.rotor_inertia, d.generator_inertia, d.torsion_stiffness, d.torsion_damping
-    br, bg, ng, eta = d.rotor_friction, d.generator_friction, d.gear_ratio, d.efficiency
+    a_dt, b_dt = drive_train_matrices(turbine.drive_train)
     a = np.zeros((4, 4))
-    a[0] = [-(b + br) / jr, b / (ng * jr), -k / jr, 1.0 / jr]  # (2)
-    a[1] = [eta * b / (ng * jg), -(eta * b / ng**2 + bg) / jg, eta * k / (ng * jg), 0.0]  # (3)
-    a[2] = [1.0, -1.0 / ng, 0.0, 0.0]  # (4)
-    bvec = np.array([0.0, -1.0 / jg, 0.0, 0.0])  # (3): -T_g/J_g
+    a[:3, :3] = a_dt  # (2)-(4)
+    a[:3, 3] = b_dt[:, 0]  # (2): T_a/J_r
+    bvec = np.zeros(4)
+    bvec[:3] = b_dt[:, 1]  # (3): -T_g/J_g
     c = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
     return a, bvec, c
-
-
-def _zoh(a: np.ndarray, b: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
-    n = a.shape[0]
-    m = np.zeros((n + 1, n + 1))
-    m[:n, :n] = a * ts
-    m[:n, n] = b * ts
-    e = sla.expm(m)
-    return e[:n, :n], e[:n, n]
 
 
 def wind_estimator_params(
@@ -163,7 +156,7 @@ def wind_estimator_params(
         raise ValueError("newton_iterations must be >= 1")
     ts = turbine.measurement.sample_time
     a, b, c = drive_train_observer_model(turbine)
-    ad, bd = _zoh(a, b, ts)
+    ad, bd = zoh(a, b, ts)
     # per-unit scaling of the states for the Riccati equation: x = S z
     s = np.diag([1e-2, 1.0, 4e-5, 1e5])
     si = np.linalg.inv(s)
@@ -290,6 +283,6 @@ def wind_estimator_step(y, state, params):
         state[6] = beta_m
     else:
         state[6] += params[7] * (beta_m - state[6])
-    v = invert_aero_torque(state[3], state[0], state[6], state[5], params)
-    state[5] = v
+    v = invert_aero_torque(state[3], state[0], state[6], state[WS_V_HAT], params)
+    state[WS_V_HAT] = v
     return v

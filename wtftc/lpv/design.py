@@ -75,7 +75,7 @@ def design_pftc(cfg, turbine, surface):
     """Build the model and run :func:`synthesize_pftc` for a passive config; a :class:`wtftc.lpv.design.Design`.
 
     theta_f (the model's second parameter, omega_n^2) becomes the unmeasured
-    Delta; its fault-free end is the larger omega_n^2 (7 % air, NOTES 2).
+    Delta; its fault-free end is the larger omega_n^2 (7 % air, docs/design-notes.md section 2).
     The returned design's ``attrs`` carry gamma_f, the physical Delta
     vertices and the procedure record for the cache file.
 

@@ -16,7 +16,7 @@ Physical states (deviations, SI)::
 
 The time delay t_d of (5) is modelled as the first-order lag u_d: then the
 pitch reference u enters only through u_d_dot = (u - u_d)/t_d and B2 is
-constant, while omega_n^2 multiplies the *state* u_d in A (NOTES 2).
+constant, while omega_n^2 multiplies the *state* u_d in A (docs/design-notes.md, section 2).
 
 Equations (T_g is constant at full load, so its deviation is zero)::
 
@@ -49,7 +49,7 @@ the controller (we measured exactly that: gamma = 0.480 for 0.3*0.016/0.01).
 
 Synthesis coordinates: the parameters are normalised to [-1, 1]
 (theta_tilde = (theta - centre)/half_width) and one diagonal per-unit state
-scaling x = T*x_s is used for all vertices (NOTES 4), with u = T_u*u_s (1 deg)
+scaling x = T*x_s is used for all vertices (docs/design-notes.md, section 4), with u = T_u*u_s (1 deg)
 and y_s = T_y^-1*y (1 rad/s, 0.01 rad/s, 1 deg).
 
 References
@@ -67,6 +67,7 @@ import numpy as np
 from wtftc.lpv.settings import LPVScaling, LPVScheduling, LPVWeights
 from wtftc.lpv.synthesis import AffinePlant
 from wtftc.params import Turbine
+from wtftc.turbine.drivetrain import drive_train_matrices
 from wtftc.turbine.operating_point import operating_point
 
 __all__ = [
@@ -94,7 +95,7 @@ PARAM_UNITS = ("m/s", "rad^2/s^2")
 
 
 def state_scaling(scaling: LPVScaling) -> np.ndarray:
-    """Diagonal of T (x = T*x_s) in :data:`STATE_NAMES` order [state units], NOTES 4."""
+    """Diagonal of T (x = T*x_s) in :data:`STATE_NAMES` order [state units], docs/design-notes.md section 4."""
     b = math.radians(scaling.beta_deg)
     return np.array(
         [scaling.omega_r, scaling.omega_g, scaling.theta_delta, b, math.radians(scaling.beta_dot_deg_s), b,
@@ -165,24 +166,17 @@ def physical_matrices(
     dT_a/dv [N s]; ``theta_f`` = omega_n^2 [rad^2/s^2]; ``damping`` = 2*zeta*omega_n [rad/s].
     """
     d = turbine.drive_train
-    jr, jg, K, B = d.rotor_inertia, d.generator_inertia, d.torsion_stiffness, d.torsion_damping
-    br, bg, ng, eta = d.rotor_friction, d.generator_friction, d.gear_ratio, d.efficiency
+    jr, ng = d.rotor_inertia, d.gear_ratio
+    a_dt, _ = drive_train_matrices(d, aero_damping=a_w)  # (2)-(4), (1) linearised in omega_r
     td = max(turbine.pitch.delay, 1e-4)
     w3p = weights.omega_3p or 3.0 * turbine.generator.rated_speed / ng
     aD = 1.5 * w3p
     bM = 10.0 * w3p
     n = 9
     A = np.zeros((n, n))
-    A[0, 0] = (a_w - (B + br)) / jr  # (2)
-    A[0, 1] = B / (ng * jr)
-    A[0, 2] = -K / jr
-    A[0, 3] = a_b / jr
-    A[0, 6] = a_v / jr
-    A[1, 0] = eta * B / (ng * jg)  # (3)
-    A[1, 1] = -(eta * B / ng**2 + bg) / jg
-    A[1, 2] = eta * K / (ng * jg)
-    A[2, 0] = 1.0  # (4)
-    A[2, 1] = -1.0 / ng
+    A[:3, :3] = a_dt  # (2)-(4)
+    A[0, 3] = a_b / jr  # (2): dT_a/dbeta, (1) linearised
+    A[0, 6] = a_v / jr  # (2): dT_a/dv
     A[3, 4] = 1.0  # (5)
     A[4, 3] = -theta_f
     A[4, 4] = -damping

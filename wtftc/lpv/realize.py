@@ -33,7 +33,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.linalg
+
+from wtftc.discretize import zoh
 
 __all__ = ["controller_matrices", "discretize", "evaluate_affine"]
 
@@ -119,10 +120,6 @@ def discretize(
         Dd = Dc + 0.5 * h * (Cc @ mi @ Bc)
         return Ad, Bd, Cd, Dd
     if method == "zoh":
-        m = Bc.shape[1]
-        big = np.zeros((n + m, n + m))
-        big[:n, :n] = Ac * h
-        big[:n, n:] = Bc * h
-        e = scipy.linalg.expm(big)
-        return e[:n, :n], e[:n, n:], Cc.copy(), Dc.copy()
+        Ad, Bd = zoh(Ac, Bc, h)
+        return Ad, Bd, Cc.copy(), Dc.copy()
     raise ValueError(f"discretization must be 'tustin' or 'zoh' (got {method!r})")

@@ -29,13 +29,14 @@ from typing import Any
 import numpy as np
 
 from wtftc.config import synthesis_config
+from wtftc.control import lpv_runtime as lr
 from wtftc.control.diagnosis_errors import diagnosis_error_params, diagnosis_error_state0
 from wtftc.control.fault_estimator import fault_estimator_params, fault_estimator_state0
 from wtftc.control.interface import KIND_LPV, ControllerSpec
 from wtftc.control.lpv_runtime import lpv_params
 from wtftc.control.pi import reference_pi_from_config
 from wtftc.control.torque import torque_params
-from wtftc.control.wind_estimator import wind_estimator_params, wind_estimator_state0
+from wtftc.control.wind_estimator import WS_V_HAT, wind_estimator_params, wind_estimator_state0
 from wtftc.errors import ConfigError
 from wtftc.params import Scenario, Turbine
 from wtftc.turbine.aero import load_surface
@@ -103,24 +104,29 @@ def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> Co
     params, n = lpv_params(
         ctrl, wind_source=rt.wind_source, fault_source=rt.fault_source, discretization=rt.discretization,
         beta_limits=(p.min_angle, p.max_angle), wind_params=wp, fault_params=fp, diagnosis_params=dp,
-        offset_time_constant=float(getattr(rt, "offset_time_constant_s", 30.0)),
+        offset_time_constant=rt.offset_time_constant_s,
     )
     f0 = ctrl.parameters[1].range[1]  # fault-free omega_n,0^2 until the first sample
-    parts = [np.zeros(n), [np.interp(v0, ctrl.trajectory["v"], ctrl.trajectory["beta"]), v0, f0, 0.0]]
-    off = n + 4
+    extra = np.zeros(lr.N_S_EXTRA)
+    extra[lr.S_BETA_REF] = np.interp(v0, ctrl.trajectory["v"], ctrl.trajectory["beta"])
+    extra[lr.S_V_OFF] = v0
+    extra[lr.S_THETA_F] = f0
+    extra[lr.S_LATCH] = 0.0
+    parts = [np.zeros(n), extra]
+    off = n + lr.N_S_EXTRA
     if wp is not None:
         ws = wind_estimator_state0(wp, v0)
-        params[22], params[23] = off, ws.size
+        params[lr.H_WIND_STATE], params[lr.H_WIND_STATE_LEN] = off, ws.size
         parts.append(ws)
         off += ws.size
     if fp is not None:
         fs = fault_estimator_state0(fp)
-        params[24], params[25] = off, fs.size
+        params[lr.H_FAULT_STATE], params[lr.H_FAULT_STATE_LEN] = off, fs.size
         parts.append(fs)
         off += fs.size
     if dp is not None:
         ds = diagnosis_error_state0(dp)
-        params[34], params[35] = off, ds.size
+        params[lr.H_DIAG_STATE], params[lr.H_DIAG_STATE_LEN] = off, ds.size
         parts.append(ds)
         off += ds.size
     state0 = np.concatenate([np.asarray(x, float) for x in parts])
@@ -128,11 +134,11 @@ def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> Co
         name=cfg.name, kind=KIND_LPV, params=params, state0=state0,
         info={"type": "lpv", "gamma": ctrl.gamma, "file": str(res.path), "synthesis_of": synth.name,
               "wind_source": rt.wind_source, "fault_source": rt.fault_source, "discretization": rt.discretization,
-              "diagnosis_error": "none" if dp is None else err.kind, "theta_f_index": n + 2,
+              "diagnosis_error": "none" if dp is None else err.kind, "theta_f_index": n + lr.S_THETA_F,
               # state entries the kernel stores with the series (issue 16): the wind estimate
-              # (wind estimator state [5]) and the omega_n^2 scheduled on (AFTC only)
-              "record": {**({"v_hat": int(params[22]) + 5} if wp is not None else {}),
-                         **({"theta_f_hat": n + 2} if rt.fault_source != "fault_free" else {})}},
+              # and the omega_n^2 scheduled on (AFTC only)
+              "record": {**({"v_hat": int(params[lr.H_WIND_STATE]) + WS_V_HAT} if wp is not None else {}),
+                         **({"theta_f_hat": n + lr.S_THETA_F} if rt.fault_source != "fault_free" else {})}},
     )
 
 

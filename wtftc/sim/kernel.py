@@ -1,4 +1,14 @@
-"""The simulation kernel: the whole plant of paper Sec. II in one compiled loop.
+"""The simulation kernel: the time loop over the plant of paper Sec. II, compiled.
+
+The physics is in one module per subsystem, called from here:
+:mod:`wtftc.turbine.pitch` (5)-(6), :mod:`wtftc.turbine.converter` (7),
+:mod:`wtftc.turbine.drivetrain` (2)-(4), :mod:`wtftc.turbine.aero` (1),
+:mod:`wtftc.turbine.tower`, :mod:`wtftc.wind`, and the exact steps from
+:mod:`wtftc.discretize`. This module keeps the loop (:func:`_run` and its
+steps :func:`_fault_levels`, :func:`_measure`, :func:`_record`,
+:func:`_pitch_step`, :func:`_mechanics`), the state and parameter layouts
+(``X_*``, ``P_*``, ``M_*``, ``OF_*``, ``OB_*``) and the Python side
+(:func:`prepare`, :func:`simulate`).
 
 Plant, per plant step h = T_s/n_sub (T_s = 1/f_s the 100 Hz control sample):
 
@@ -37,6 +47,8 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -61,13 +73,18 @@ from wtftc.control.interface import (
 from wtftc.control.lpv_runtime import lpv_step
 from wtftc.control.pi import pi_step
 from wtftc.control.torque import TQ_ENABLED, steady_state, torque_law
+from wtftc.discretize import foh
 from wtftc.params import Scenario, Turbine
 from wtftc.sim.result import STATUS_REASONS, SimResult
-from wtftc.turbine.aero import CpSurface, cp_ct_eval, load_surface
+from wtftc.turbine.aero import CpSurface, load_surface, rotor_loads
+from wtftc.turbine.converter import converter_step
+from wtftc.turbine.drivetrain import drive_train_matrices, steady_twist
 from wtftc.turbine.operating_point import operating_point, steady_aero_torque
+from wtftc.turbine.pitch import air_content_mix, rate_limited_step, transition
+from wtftc.turbine.tower import static_deflection, tower_matrices
 from wtftc.wind import blade_wind_factor, wind_series
 
-__all__ = ["simulate", "plant_params", "drive_train_matrices", "PlantInputs", "prepare"]
+__all__ = ["simulate", "plant_params", "PlantInputs", "prepare"]
 
 # --- plant parameter vector layout (float64)
 P_RHO_A = 0  # rho*A [kg/m]
@@ -110,75 +127,65 @@ X_PSI = 12  # azimuth of blade 1
 N_X = 13
 
 
-def drive_train_matrices(turbine: Turbine) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous (A, B) of (2)-(4); state [omega_r, omega_g, theta_Delta], input [T_a, T_g].
+# --- mechanics memory (float64, length N_M): the linear-in-time aerodynamic inputs of the last
+# step (for the predictor of the next one) and the running speed-error integral
+M_TA = 0  # T_a, mean over the last step [N m]
+M_TA_SLOPE = 1  # its slope [N m/s]
+M_F = 2  # rotor thrust F, mean over the last step [N]
+M_F_SLOPE = 3  # its slope [N/s]
+M_ISE_W = 4  # int (omega_g - omega_g,nom)^2 dt so far [rad^2/s]
+N_M = 5
 
-    eta_dt multiplies the shaft torque on the generator side, as in the
-    benchmark (paper: eta_dt = 1).
-    """
-    d = turbine.drive_train
-    jr, jg, k, b = d.rotor_inertia, d.generator_inertia, d.torsion_stiffness, d.torsion_damping
-    br, bg, ng, eta = d.rotor_friction, d.generator_friction, d.gear_ratio, d.efficiency
-    a = np.array(
-        [
-            [-(b + br) / jr, b / (ng * jr), -k / jr],  # (2)
-            [eta * b / (ng * jg), -(eta * b / ng**2 + bg) / jg, eta * k / (ng * jg)],  # (3)
-            [1.0, -1.0 / ng, 0.0],  # (4)
-        ]
-    )
-    bm = np.array([[1.0 / jr, 0.0], [0.0, -1.0 / jg], [0.0, 0.0]])
-    return a, bm
+# --- stored series: columns of out_f (float64, N_OF) and out_b (float64, N_OB)
+OF_T, OF_OMEGA_G, OF_OMEGA_R, OF_T_G, OF_P_G, OF_V_EFF, OF_TOWER_X, OF_THETA_F = range(8)
+N_OF = 8
+OB_BETA = 0  # beta_1..3 [rad] at 0, 1, 2
+OB_BETA_MEAS = 3  # measured pitch angles [rad] at 3, 4, 5
+OB_BETA_REF = 6  # pitch references [rad] at 6, 7, 8
+N_OB = 9
 
 
-def _expm(m: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring of a Taylor series (small dense matrices).
+class KernelPlant(NamedTuple):
+    """The plant data of one run, as the compiled loop reads it (built by :func:`simulate`)."""
 
-    Used instead of scipy.linalg.expm to keep scipy out of the kernel's import
-    (a faster CLI start); ``tests/test_kernel.py`` checks it against scipy.
-    """
-    nrm = float(np.abs(m).sum(axis=0).max())
-    sq = max(0, int(math.ceil(math.log2(nrm))) + 4) if nrm > 0 else 0
-    a = m / 2.0**sq
-    e = np.eye(m.shape[0])
-    term = np.eye(m.shape[0])
-    for k in range(1, 30):
-        term = term @ a / k
-        e = e + term
-    for _ in range(sq):
-        e = e @ e
-    return e
+    p: np.ndarray  # plant parameters, layout P_*
+    surf: np.ndarray  # packed Cp/Ct surface (wtftc.turbine.aero)
+    cum: np.ndarray  # cumulative blade-wind-factor table (factor_table)
+    phi_dt: np.ndarray  # drive train (2)-(4): FOH step per level [level, 3, 3]
+    gam_dt: np.ndarray  # [level, 3, 2]: inputs T_a (mean), T_g (mean)
+    gsl_dt: np.ndarray  # [level, 3]: T_a slope
+    phi_dh: np.ndarray  # half-step state for Simpson's rule [level, 3, 3]
+    gam_dh: np.ndarray  # [level, 3, 2]
+    phi_tw: np.ndarray  # tower [level, 2, 2]
+    gam_tw: np.ndarray  # [level, 2]: thrust mean
+    gsl_tw: np.ndarray  # [level, 2]: thrust slope
 
 
-def _zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact discretisation for an input held over the step: (Phi, Gamma)."""
-    phi, gam, _ = _foh(a, b, h)
-    return phi, gam
+class KernelSeries(NamedTuple):
+    """The inputs over time of one run: one row per control sample."""
+
+    v_rotor: np.ndarray  # rotor-effective wind [m/s], n + 1 samples
+    alpha: np.ndarray  # fault level per blade [-], (n + 1, 3)
+    noise: np.ndarray  # measurement noise (omega_r, omega_g, T_g, beta_1..3), (n + 1, 6)
 
 
-def _foh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Exact step for an input u(tau) = u_mean + u_slope*(tau - h/2): (Phi, Gamma, Gamma_slope).
+class KernelController(NamedTuple):
+    """The controller as the kernel calls it (:mod:`wtftc.control.interface`)."""
 
-    x(h) = Phi x(0) + Gamma u_mean + Gamma_slope u_slope.
-    """
-    n, m = b.shape
-    big = np.zeros((n + 2 * m, n + 2 * m))
-    big[:n, :n] = a * h
-    big[:n, n : n + m] = b * h
-    big[n : n + m, n + m :] = np.eye(m) * h
-    e = _expm(big)
-    phi = e[:n, :n]
-    gam = e[:n, n : n + m]
-    g_tau = e[:n, n + m :]  # integral of e^{A(h-tau)} B tau dtau
-    return np.ascontiguousarray(phi), np.ascontiguousarray(gam), np.ascontiguousarray(g_tau - 0.5 * h * gam)
+    kind: int  # KIND_*
+    params: np.ndarray
+    state: np.ndarray  # mutated in place
+    torque: np.ndarray  # torque-law parameters (empty: none)
 
 
-def tower_matrices(turbine: Turbine) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous (A, B) of the fore-aft mode; state [x, x'], input thrust [N]."""
-    tw = turbine.tower
-    w = tw.omega
-    a = np.array([[0.0, 1.0], [-(w**2), -2.0 * tw.damping_ratio * w]])
-    b = np.array([[0.0], [1.0 / tw.modal_mass]])
-    return a, b
+class KernelOutputs(NamedTuple):
+    """Where the loop stores every ``decimation``-th sample."""
+
+    fast: np.ndarray  # out_f, columns OF_*
+    blades: np.ndarray  # out_b, columns OB_*
+    controller: np.ndarray  # recorded controller state entries (issue 16)
+    record_index: np.ndarray  # which state entries (int64)
+    decimation: int
 
 
 def plant_params(turbine: Turbine, scenario: Scenario, surface: CpSurface) -> np.ndarray:
@@ -230,130 +237,6 @@ def _controller_step(kind, t, y, state, params, u, tq):
             u[i] = params[i]
     if kind != KIND_CONSTANT and tq.shape[0] > 0 and tq[TQ_ENABLED] > 0.5:
         u[U_T_G] = torque_law(y[Y_OMEGA_G], tq)  # partial load and transition (issue 14)
-
-
-@nb.njit(cache=True)
-def _pitch_zoh(wn, zeta, h):
-    """Exact step of x' = [[0, 1], [-wn^2, -2 zeta wn]] x + [0, wn^2] u (u held)."""
-    s = zeta * wn
-    if zeta < 1.0 - 1e-9:
-        wd = wn * math.sqrt(1.0 - zeta * zeta)
-        e = math.exp(-s * h)
-        c = math.cos(wd * h)
-        sn = math.sin(wd * h)
-        f00 = e * (c + s / wd * sn)
-        f01 = e * sn / wd
-        f10 = -e * wn * wn * sn / wd
-        f11 = e * (c - s / wd * sn)
-    elif zeta > 1.0 + 1e-9:
-        q = wn * math.sqrt(zeta * zeta - 1.0)
-        r1 = -s + q
-        r2 = -s - q
-        e1 = math.exp(r1 * h)
-        e2 = math.exp(r2 * h)
-        f00 = (r1 * e2 - r2 * e1) / (r1 - r2)
-        f01 = (e1 - e2) / (r1 - r2)
-        f10 = -wn * wn * f01
-        f11 = (r1 * e1 - r2 * e2) / (r1 - r2)
-    else:
-        e = math.exp(-wn * h)
-        f00 = e * (1.0 + wn * h)
-        f01 = e * h
-        f10 = -wn * wn * e * h
-        f11 = e * (1.0 - wn * h)
-    return f00, f01, f10, f11
-
-
-@nb.njit(cache=True)
-def _pitch_free(b0, bd0, br, wn, ze, t):
-    f00, f01, f10, f11 = _pitch_zoh(wn, ze, t)
-    e0 = b0 - br
-    return br + f00 * e0 + f01 * bd0, f10 * e0 + f11 * bd0
-
-
-@nb.njit(cache=True)
-def _pitch_limited(b0, bd0, br, wn, ze, rate, h):
-    """Exact step of (5) with the slew limit |beta'| <= rate, over h.
-
-    Alternates saturated motion (beta' = +-rate while the free dynamics push
-    outward; the exit time is explicit because beta is linear there) and free
-    motion (closed form, with the first crossing of |beta'| = rate found by
-    bisection). Returns (beta, beta', integral of beta'^2 over h).
-    """
-    b = b0
-    bd = bd0
-    t_rem = h
-    integ = 0.0
-    w2 = wn * wn
-    free = False
-    for _ in range(16):
-        if t_rem <= 1e-15:
-            break
-        acc = -2.0 * ze * wn * bd - w2 * (b - br)  # (5)
-        if not free and abs(bd) >= rate * (1.0 - 1e-12) and acc * bd > 0.0:
-            sg = 1.0 if bd > 0.0 else -1.0
-            t_exit = (-2.0 * ze * wn * rate - w2 * sg * (b - br)) / (w2 * rate)
-            dt = min(max(t_exit, 0.0), t_rem)
-            b += sg * rate * dt
-            bd = sg * rate
-            integ += rate * rate * dt
-            t_rem -= dt
-            free = True  # the saturation ends here: free motion next
-            continue
-        b1, bd1 = _pitch_free(b, bd, br, wn, ze, t_rem)
-        bm, bdm = _pitch_free(b, bd, br, wn, ze, 0.5 * t_rem)
-        if abs(bd1) <= rate and abs(bdm) <= rate:
-            integ += t_rem / 6.0 * (bd * bd + 4.0 * bdm * bdm + bd1 * bd1)
-            b = b1
-            bd = bd1
-            t_rem = 0.0
-            break
-        # first crossing: scan, then bisect
-        t_hi = t_rem
-        for j in range(1, 9):
-            tt = t_rem * j / 8.0
-            _, dd = _pitch_free(b, bd, br, wn, ze, tt)
-            if abs(dd) > rate:
-                t_hi = tt
-                break
-        t_lo = 0.0
-        for _ in range(50):
-            tm = 0.5 * (t_lo + t_hi)
-            _, dd = _pitch_free(b, bd, br, wn, ze, tm)
-            if abs(dd) > rate:
-                t_hi = tm
-            else:
-                t_lo = tm
-        tc = t_hi
-        bc, bdc = _pitch_free(b, bd, br, wn, ze, tc)
-        _, bdh = _pitch_free(b, bd, br, wn, ze, 0.5 * tc)
-        integ += tc / 6.0 * (bd * bd + 4.0 * bdh * bdh + rate * rate)
-        b = bc
-        bd = rate if bdc > 0.0 else -rate
-        t_rem -= tc
-        free = False
-    return b, bd, integ
-
-
-@nb.njit(cache=True)
-def _converter_step(tg, ref, tau, rate, h):
-    """Exact step of T_g' = clip((ref - T_g)/tau, +-rate); returns (T_g(h), mean over h)."""
-    e = ref - tg
-    sg = 1.0 if e >= 0.0 else -1.0
-    ae = abs(e)
-    if ae <= rate * tau:
-        x = math.exp(-h / tau)
-        return ref - e * x, ref - e * tau / h * (1.0 - x)
-    t1 = (ae - rate * tau) / rate
-    if t1 >= h:
-        return tg + sg * rate * h, tg + sg * rate * h * 0.5
-    tg1 = tg + sg * rate * t1
-    h2 = h - t1
-    x = math.exp(-h2 / tau)
-    e1 = sg * rate * tau
-    tg_end = ref - e1 * x
-    integral = 0.5 * (tg + tg1) * t1 + ref * h2 - e1 * tau * (1.0 - x)
-    return tg_end, integral / h
 
 
 _SQ3 = math.sqrt(3.0)
@@ -410,37 +293,9 @@ def _mean_factor(cum, psi0, psi1):
 
 @nb.njit(cache=True)
 def _aero(x, v_r, fac, p, surf, out):
-    """Rotor torque and thrust from the three blades; out = [T_a, F, v_eff]; returns status.
-
-    fac: per-blade wind factors 1 + w_s + w_t (:mod:`wtftc.wind`).
-    """
-    wr = x[X_WR]
-    if not (wr > 0.0):
-        return 5 if wr == wr else 1
-    rad = p[P_R]
-    q = p[P_RHO_A] / 6.0
-    ta = 0.0
-    f = 0.0
-    ve = 0.0
-    for i in range(3):
-        vf = v_r * fac[i]
-        ve += vf
-        v = vf - x[X_VT]
-        if not (v > 0.0):
-            return 5 if v == v else 1
-        lam = wr * rad / v
-        if lam < p[P_LAM_LO] or lam > p[P_LAM_HI]:
-            return 3
-        b = x[X_B + i]
-        if b < p[P_B_LO] - 1e-12 or b > p[P_B_HI] + 1e-12:
-            return 4
-        cp, _, _, ct = cp_ct_eval(lam, b, surf)
-        ta += q * v * v * v * cp / wr  # (1), one third of the rotor per blade
-        f += q * v * v * ct
-    out[0] = ta
-    out[1] = f
-    out[2] = ve / 3.0
-    return 0
+    """Rotor torque and thrust (1) at the state x: :func:`wtftc.turbine.aero.rotor_loads`; out = [T_a, F, v_eff]."""
+    return rotor_loads(x[X_WR], x[X_VT], x[X_B : X_B + 3], v_r, fac, p[P_RHO_A], p[P_R], p[P_LAM_LO], p[P_LAM_HI],
+                       p[P_B_LO], p[P_B_HI], surf, out)
 
 
 @nb.njit(cache=True)
@@ -461,15 +316,19 @@ def _hermite(y0, d0, y1, d1, h, th):
 
 
 @nb.njit(cache=True)
-def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, phi_dt, gam_dt, gsl_dt, phi_dh, gam_dh, phi_tw, gam_tw, gsl_tw,
-               cum, p, surf, aer, fac, fac2, xq, mst):
+def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, pl, aer, fac, fac2, xq, mst):
     """One step of the mechanics over h: drive train (2)-(4), tower, azimuth, with T_a and F (1).
 
     T_a and F are taken linear in time over the step (mean, slope: their L2
     projection), from two evaluations at the 2-point Gauss nodes, each with
     the blades' exact mean wind factor over its half step; the linear parts are then stepped exactly for
-    that input (first-order hold). x is updated in place (pitch set to b1).
+    that input (first-order hold). x is updated in place (pitch set to b1); ``pl`` is the
+    :class:`KernelPlant`, ``lev`` the step level (0: the plant step, 1: a half step), ``mst``
+    the mechanics memory (layout M_*).
     """
+    p, surf, cum = pl.p, pl.surf, pl.cum
+    phi_dt, gam_dt, gsl_dt, phi_dh, gam_dh = pl.phi_dt, pl.gam_dt, pl.gsl_dt, pl.phi_dh, pl.gam_dh
+    phi_tw, gam_tw, gsl_tw = pl.phi_tw, pl.gam_tw, pl.gsl_tw
     psi0 = x[X_PSI]
     psi1 = psi0 + h * x[X_WR]
     psim = 0.5 * (psi0 + psi1)
@@ -489,8 +348,8 @@ def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, phi_dt, gam_dt, gsl_d
             fac2[i] = fac[i]
     tower_on = p[P_TOWER_ON] > 0.5
     # predictor: end state with the extrapolated torque and thrust of the last step
-    ta_p = mst[0] + mst[1] * h
-    f_p = mst[2] + mst[3] * h
+    ta_p = mst[M_TA] + mst[M_TA_SLOPE] * h
+    f_p = mst[M_F] + mst[M_F_SLOPE] * h
     wr_p = (phi_dt[lev, 0, 0] * x[0] + phi_dt[lev, 0, 1] * x[1] + phi_dt[lev, 0, 2] * x[2]
             + gam_dt[lev, 0, 0] * ta_p + gam_dt[lev, 0, 1] * tg_mean)
     vt_p = 0.0
@@ -519,10 +378,10 @@ def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, phi_dt, gam_dt, gsl_d
     ta_s = _SQ3 * (aer[0] - ta_a) / h  # L2 projection onto linear functions, 2-point Gauss
     f_m = 0.5 * (f_a + aer[1])
     f_s = _SQ3 * (aer[1] - f_a) / h
-    mst[0] = ta_m
-    mst[1] = ta_s
-    mst[2] = f_m
-    mst[3] = f_s
+    mst[M_TA] = ta_m
+    mst[M_TA_SLOPE] = ta_s
+    mst[M_F] = f_m
+    mst[M_F_SLOPE] = f_s
     wr0 = x[X_WR]
     wg0 = x[X_WG]
     x0 = x[0]
@@ -538,7 +397,7 @@ def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, phi_dt, gam_dt, gsl_d
     e0 = wg0 - wnom
     em = wmid - wnom
     e1 = x[X_WG] - wnom
-    mst[4] += h / 6.0 * (e0 * e0 + 4.0 * em * em + e1 * e1)
+    mst[M_ISE_W] += h / 6.0 * (e0 * e0 + 4.0 * em * em + e1 * e1)  # Simpson
     if tower_on:
         xt = phi_tw[lev, 0, 0] * x[X_XT] + phi_tw[lev, 0, 1] * x[X_VT] + gam_tw[lev, 0] * f_m + gsl_tw[lev, 0] * f_s
         x[X_VT] = phi_tw[lev, 1, 0] * x[X_XT] + phi_tw[lev, 1, 1] * x[X_VT] + gam_tw[lev, 1] * f_m + gsl_tw[lev, 1] * f_s
@@ -550,196 +409,195 @@ def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, phi_dt, gam_dt, gsl_d
 
 
 @nb.njit(cache=True)
-def _run(
-    x,
-    p,
-    surf,
-    n_samples,
-    n_sub,
-    v_rotor,
-    alpha,
-    noise,
-    phi_dt,
-    gam_dt,
-    phi_tw,
-    gam_tw,
-    phi_dh,
-    gam_dh,
-    gsl_dt,
-    gsl_tw,
-    cum,
-    d_pitch,
-    d_conv,
-    kind,
-    cparams,
-    cstate,
-    u0,
-    decimation,
-    out_f,
-    out_b,
-    tq,
-    rec_idx,
-    out_c,
-):
-    """The time loop. Returns (status, k_end, ise_omega_g, ise_beta_dot).
+def _fault_levels(alpha_k, p, h, wn_b, ze_b, pf, pfh, last_alpha):
+    """omega_n and zeta of each blade by (6) for this sample; the pitch transition matrices (full and
+    half step) are recomputed when a blade's alpha changed. Returns theta_f = mean omega_n^2 [rad^2/s^2]."""
+    th_f = 0.0
+    for i in range(3):
+        al = alpha_k[i]
+        wn = air_content_mix(al, p[P_WN0], p[P_WN1])  # (6b)
+        wn_b[i] = wn
+        ze_b[i] = air_content_mix(al, p[P_Z0], p[P_Z1])  # (6a)
+        th_f += wn * wn / 3.0
+        if al != last_alpha[i]:
+            f00, f01, f10, f11 = transition(wn, ze_b[i], h)
+            pf[i, 0] = f00
+            pf[i, 1] = f01
+            pf[i, 2] = f10
+            pf[i, 3] = f11
+            g00, g01, g10, g11 = transition(wn, ze_b[i], 0.5 * h)
+            pfh[i, 0] = g10
+            pfh[i, 1] = g11
+            last_alpha[i] = al
+    return th_f
 
-    out_f columns: t, omega_g, omega_r, T_g, P_g, v_eff, tower_x, theta_f_true
-    out_b: [:, 0:3] beta, [:, 3:6] beta_meas, [:, 6:9] beta_ref
-    out_c[:, j]: controller state entry rec_idx[j] after the step (issue 16: v_hat, theta_f_hat)
+
+@nb.njit(cache=True)
+def _measure(x, noise_k, v_eff, th_f, ts, y):
+    """The measurement vector y (layout Y_*): the states plus noise (paper II-E), and the oracles."""
+    y[Y_OMEGA_R] = x[X_WR] + noise_k[0]
+    y[Y_OMEGA_G] = x[X_WG] + noise_k[1]
+    y[Y_T_G] = x[X_TG] + noise_k[2]
+    for i in range(3):
+        y[Y_BETA1 + i] = x[X_B + i] + noise_k[3 + i]
+    y[Y_V_TRUE] = v_eff
+    y[Y_THETA_F_TRUE] = th_f
+    y[Y_TS] = ts
+
+
+@nb.njit(cache=True)
+def _record(row, t, x, y, u, v_eff, th_f, p, state, out):
+    """Store one sample in row ``row`` of the outputs."""
+    f = out.fast
+    f[row, OF_T] = t
+    f[row, OF_OMEGA_G] = x[X_WG]
+    f[row, OF_OMEGA_R] = x[X_WR]
+    f[row, OF_T_G] = x[X_TG]
+    f[row, OF_P_G] = p[P_ETA_G] * x[X_WG] * x[X_TG]  # (8)
+    f[row, OF_V_EFF] = v_eff
+    f[row, OF_TOWER_X] = x[X_XT]
+    f[row, OF_THETA_F] = th_f
+    for i in range(3):
+        out.blades[row, OB_BETA + i] = x[X_B + i]
+        out.blades[row, OB_BETA_MEAS + i] = y[Y_BETA1 + i]
+        out.blades[row, OB_BETA_REF + i] = u[i]
+    for j in range(out.record_index.size):  # recorded controller signals (issue 16)
+        out.controller[row, j] = state[out.record_index[j]]
+
+
+@nb.njit(cache=True)
+def _pitch_step(x, xp, beta_ref, p, pf, pfh, wn_b, ze_b, h):
+    """Pitch (5) of each blade over one plant step toward its delayed reference, with the rate and
+    range limits; writes xp's pitch entries. Returns int over the step of the blade-mean beta_dot^2
+    [rad^2/s]."""
+    rate = p[P_RATE]
+    bd2 = 0.0
+    for i in range(3):
+        br = beta_ref[i]
+        b0 = x[X_B + i]
+        bd0 = x[X_BD + i]
+        wn = wn_b[i]
+        e0 = b0 - br
+        b1 = br + pf[i, 0] * e0 + pf[i, 1] * bd0
+        bd1 = pf[i, 2] * e0 + pf[i, 3] * bd0
+        bdm = pfh[i, 0] * e0 + pfh[i, 1] * bd0
+        if abs(bd0) >= rate * (1.0 - 1e-12) or abs(bd1) > rate or abs(bdm) > rate:
+            # the slew limit acts within this step: exact piecewise solution
+            b1, bd1, ib = rate_limited_step(b0, bd0, br, wn, ze_b[i], rate, h)
+        else:
+            ib = h / 6.0 * (bd0 * bd0 + 4.0 * bdm * bdm + bd1 * bd1)  # Simpson
+        if b1 <= p[P_BMIN]:  # range limit: the blade stops at the end stop
+            b1 = p[P_BMIN]
+            bd1 = 0.0
+        elif b1 >= p[P_BMAX]:
+            b1 = p[P_BMAX]
+            bd1 = 0.0
+        xp[X_B + i] = b1
+        xp[X_BD + i] = bd1
+        bd2 += ib / 3.0
+    return bd2
+
+
+@nb.njit(cache=True)
+def _mechanics(x, xp, tg_mean, v0, v1, h, pl, mst, w):
+    """Aero (1), drive train (2)-(4), tower and azimuth over one plant step, with the pitch moving from
+    x to xp (cubic Hermite inside the step); two half steps while a blade passes the tower shadow,
+    whose pulse is sharp. ``w``: work arrays (aer, fac, fac2, xq, bstart, bdstart, bend, bq1, bq3).
+    Returns a status (0: ok)."""
+    aer, fac, fac2, xq, bstart, bdstart, bend, bq1, bq3 = w
+    p = pl.p
+    nm = 1
+    if p[P_ZONE] > 0.0:
+        for i in range(3):
+            q = (x[X_PSI] + i * (2.0 * math.pi / 3.0)) % (2.0 * math.pi)
+            if abs(q - math.pi) < p[P_ZONE]:
+                nm = 2
+    for i in range(3):
+        bstart[i] = x[X_B + i]
+        bdstart[i] = x[X_BD + i]
+    for jm in range(nm):
+        fa = jm / nm
+        fb = (jm + 1.0) / nm
+        for i in range(3):  # pitch inside the step: cubic Hermite through both ends
+            bend[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fb)
+            bq1[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + _G1 * (fb - fa))
+            bq3[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + (1.0 - _G1) * (fb - fa))
+            # a blade that hits an end stop has a rate jump: the cubic may overshoot the stop
+            bend[i] = min(max(bend[i], p[P_BMIN]), p[P_BMAX])
+            bq1[i] = min(max(bq1[i], p[P_BMIN]), p[P_BMAX])
+            bq3[i] = min(max(bq3[i], p[P_BMIN]), p[P_BMAX])
+        status = _mech_step(x, bend, bq1, bq3, tg_mean, v0 + fa * (v1 - v0), v0 + fb * (v1 - v0), h / nm, nm - 1,
+                            pl, aer, fac, fac2, xq, mst)
+        if status != 0:
+            return status
+    return 0
+
+
+@nb.njit(cache=True)
+def _run(x, pl, series, n_sub, d_pitch, d_conv, ctrl, u0, out):
+    """The time loop over the control samples. Returns (status, k_end, ise_omega_g, ise_beta_dot).
+
+    ``pl`` :class:`KernelPlant`, ``series`` :class:`KernelSeries`, ``ctrl`` :class:`KernelController`,
+    ``out`` :class:`KernelOutputs`; x (layout X_*) is the plant state, updated in place.
     """
+    p = pl.p
+    n_samples = series.alpha.shape[0] - 1
     ts = p[P_TS]
     h = ts / n_sub
     deg = 180.0 / math.pi
     y = np.zeros(N_Y)
     u = u0.copy()
-    aer = np.zeros(3)
     xp = np.zeros(N_X)
     nb_p = d_pitch + 1
     nb_c = d_conv + 1
-    buf_b = np.empty((nb_p, 3))
+    buf_b = np.empty((nb_p, 3))  # delay lines of the references, whole plant steps
     buf_t = np.empty(nb_c)
     for j in range(nb_p):
         for i in range(3):
             buf_b[j, i] = u0[i]
     for j in range(nb_c):
         buf_t[j] = u0[U_T_G]
-    pf = np.zeros((3, 4))  # pitch ZOH per blade
-    pfh = np.zeros((3, 2))  # rate row of the half-step ZOH (Simpson's rule for the metric)
+    pf = np.zeros((3, 4))  # pitch transition per blade
+    pfh = np.zeros((3, 2))  # rate row of the half-step transition (Simpson's rule for the metric)
     last_alpha = np.full(3, -1.0)
     wn_b = np.empty(3)
     ze_b = np.empty(3)
-    ise_w = 0.0
     ise_b = 0.0
-    fac = np.ones(3)
-    fac2 = np.ones(3)
-    xq = np.zeros(N_X)
-    _step_factors(cum, x, h, fac)
-    status = _aero(x, v_rotor[0], fac, p, surf, aer)
+    w = (np.zeros(3), np.ones(3), np.ones(3), np.zeros(N_X), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
+         np.zeros(3))
+    aer, fac = w[0], w[1]
+    _step_factors(pl.cum, x, h, fac)
+    status = _aero(x, series.v_rotor[0], fac, p, pl.surf, aer)
     if status != 0:
-        return status, 0, ise_w, ise_b
-    # persistent mechanics data: T_a mean and slope of the last step, F mean and slope, ise_omega_g
-    mst = np.array([aer[0], 0.0, aer[1], 0.0, 0.0])
-    bstart = np.zeros(3)
-    bdstart = np.zeros(3)
-    bend = np.zeros(3)
-    bq1 = np.zeros(3)
-    bq3 = np.zeros(3)
+        return status, 0, 0.0, ise_b
+    mst = np.zeros(N_M)
+    mst[M_TA] = aer[0]
+    mst[M_F] = aer[1]
     m = 0  # global plant-step counter
-    k_out = 0
+    row = 0
     for k in range(n_samples):
         t = k * ts
-        # fault level of each blade over this sample
-        th_f = 0.0
-        for i in range(3):
-            al = alpha[k, i]
-            wn = (1.0 - al) * p[P_WN0] + al * p[P_WN1]  # (6b)
-            wn_b[i] = wn
-            ze_b[i] = (1.0 - al) * p[P_Z0] + al * p[P_Z1]  # (6a)
-            th_f += wn * wn / 3.0
-            if al != last_alpha[i]:
-                f00, f01, f10, f11 = _pitch_zoh(wn, ze_b[i], h)
-                pf[i, 0] = f00
-                pf[i, 1] = f01
-                pf[i, 2] = f10
-                pf[i, 3] = f11
-                g00, g01, g10, g11 = _pitch_zoh(wn, ze_b[i], 0.5 * h)
-                pfh[i, 0] = g10
-                pfh[i, 1] = g11
-                last_alpha[i] = al
-        # measurements with noise, paper II-E
-        y[Y_OMEGA_R] = x[X_WR] + noise[k, 0]
-        y[Y_OMEGA_G] = x[X_WG] + noise[k, 1]
-        y[Y_T_G] = x[X_TG] + noise[k, 2]
-        for i in range(3):
-            y[Y_BETA1 + i] = x[X_B + i] + noise[k, 3 + i]
-        y[Y_V_TRUE] = aer[2]
-        y[Y_THETA_F_TRUE] = th_f
-        y[Y_TS] = ts
-        _controller_step(kind, t, y, cstate, cparams, u, tq)
+        th_f = _fault_levels(series.alpha[k], p, h, wn_b, ze_b, pf, pfh, last_alpha)
+        _measure(x, series.noise[k], aer[2], th_f, ts, y)
+        _controller_step(ctrl.kind, t, y, ctrl.state, ctrl.params, u, ctrl.torque)
         tg_ref = min(max(u[U_T_G], 0.0), p[P_TG_MAX])
-        if k % decimation == 0:
-            out_f[k_out, 0] = t
-            out_f[k_out, 1] = x[X_WG]
-            out_f[k_out, 2] = x[X_WR]
-            out_f[k_out, 3] = x[X_TG]
-            out_f[k_out, 4] = p[P_ETA_G] * x[X_WG] * x[X_TG]  # (8)
-            out_f[k_out, 5] = aer[2]
-            out_f[k_out, 6] = x[X_XT]
-            out_f[k_out, 7] = th_f
-            for i in range(3):
-                out_b[k_out, i] = x[X_B + i]
-                out_b[k_out, 3 + i] = y[Y_BETA1 + i]
-                out_b[k_out, 6 + i] = u[i]
-            for j in range(rec_idx.size):  # recorded controller signals (issue 16)
-                out_c[k_out, j] = cstate[rec_idx[j]]
-            k_out += 1
+        if k % out.decimation == 0:
+            _record(row, t, x, y, u, aer[2], th_f, p, ctrl.state, out)
+            row += 1
         for js in range(n_sub):
-            # delay lines: write the current references, read the delayed ones
-            for i in range(3):
+            for i in range(3):  # delay lines: write the current references, read the delayed ones
                 buf_b[m % nb_p, i] = u[i]
             buf_t[m % nb_c] = tg_ref
-            # ----- pitch (5) with rate and range limits
-            rate = p[P_RATE]
-            bd2 = 0.0  # integral over the step of the blade-mean beta_dot^2 [rad^2/s]
-            for i in range(3):
-                br = buf_b[(m - d_pitch) % nb_p, i]
-                b0 = x[X_B + i]
-                bd0 = x[X_BD + i]
-                wn = wn_b[i]
-                e0 = b0 - br
-                b1 = br + pf[i, 0] * e0 + pf[i, 1] * bd0
-                bd1 = pf[i, 2] * e0 + pf[i, 3] * bd0
-                bdm = pfh[i, 0] * e0 + pfh[i, 1] * bd0
-                if abs(bd0) >= rate * (1.0 - 1e-12) or abs(bd1) > rate or abs(bdm) > rate:
-                    # the slew limit acts within this step: exact piecewise solution
-                    b1, bd1, ib = _pitch_limited(b0, bd0, br, wn, ze_b[i], rate, h)
-                else:
-                    ib = h / 6.0 * (bd0 * bd0 + 4.0 * bdm * bdm + bd1 * bd1)  # Simpson
-                if b1 <= p[P_BMIN]:  # range limit: the blade stops at the end stop
-                    b1 = p[P_BMIN]
-                    bd1 = 0.0
-                elif b1 >= p[P_BMAX]:
-                    b1 = p[P_BMAX]
-                    bd1 = 0.0
-                xp[X_B + i] = b1
-                xp[X_BD + i] = bd1
-                bd2 += ib / 3.0
-            # ----- converter (7)
-            tg1, tg_mean = _converter_step(x[X_TG], buf_t[(m - d_conv) % nb_c], p[P_TAU_G], p[P_TG_RATE], h)
+            bd2 = _pitch_step(x, xp, buf_b[(m - d_pitch) % nb_p], p, pf, pfh, wn_b, ze_b, h)  # (5)
+            tg1, tg_mean = converter_step(x[X_TG], buf_t[(m - d_conv) % nb_c], p[P_TAU_G], p[P_TG_RATE], h)  # (7)
             xp[X_TG] = tg1
-            # ----- mechanics (aero, drive train, tower, azimuth); two half steps while a blade
-            # passes the tower shadow, whose pulse is sharp
-            nm = 1
-            if p[P_ZONE] > 0.0:
-                for i in range(3):
-                    q = (x[X_PSI] + i * (2.0 * math.pi / 3.0)) % (2.0 * math.pi)
-                    if abs(q - math.pi) < p[P_ZONE]:
-                        nm = 2
             w0 = js / n_sub
             w1 = (js + 1.0) / n_sub
-            v0 = (1.0 - w0) * v_rotor[k] + w0 * v_rotor[k + 1]
-            v1 = (1.0 - w1) * v_rotor[k] + w1 * v_rotor[k + 1]
-            for i in range(3):
-                bstart[i] = x[X_B + i]
-                bdstart[i] = x[X_BD + i]
-            for jm in range(nm):
-                fa = jm / nm
-                fb = (jm + 1.0) / nm
-                for i in range(3):  # pitch inside the step: cubic Hermite through both ends
-                    bend[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fb)
-                    bq1[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + _G1 * (fb - fa))
-                    bq3[i] = _hermite(bstart[i], bdstart[i], xp[X_B + i], xp[X_BD + i], h, fa + (1.0 - _G1) * (fb - fa))
-                    # a blade that hits an end stop has a rate jump: the cubic may overshoot the stop
-                    bend[i] = min(max(bend[i], p[P_BMIN]), p[P_BMAX])
-                    bq1[i] = min(max(bq1[i], p[P_BMIN]), p[P_BMAX])
-                    bq3[i] = min(max(bq3[i], p[P_BMIN]), p[P_BMAX])
-                status = _mech_step(
-                    x, bend, bq1, bq3, tg_mean, v0 + fa * (v1 - v0), v0 + fb * (v1 - v0), h / nm, nm - 1,
-                    phi_dt, gam_dt, gsl_dt, phi_dh, gam_dh, phi_tw, gam_tw, gsl_tw,
-                    cum, p, surf, aer, fac, fac2, xq, mst,
-                )
-                if status != 0:
-                    return status, k, mst[4], ise_b
+            v0 = (1.0 - w0) * series.v_rotor[k] + w0 * series.v_rotor[k + 1]
+            v1 = (1.0 - w1) * series.v_rotor[k] + w1 * series.v_rotor[k + 1]
+            status = _mechanics(x, xp, tg_mean, v0, v1, h, pl, mst, w)
+            if status != 0:
+                return status, k, mst[M_ISE_W], ise_b
             ise_b += bd2 * deg * deg
             for i in range(3):
                 x[X_BD + i] = xp[X_BD + i]
@@ -747,21 +605,50 @@ def _run(
             if x[X_PSI] > 2.0 * math.pi:
                 x[X_PSI] -= 2.0 * math.pi
             if not (x[X_WG] == x[X_WG]) or not (abs(x[X_TH]) < 1e3):
-                return 1, k, mst[4], ise_b
+                return 1, k, mst[M_ISE_W], ise_b
             if x[X_WG] > p[P_OVERSPEED]:
-                return 2, k, mst[4], ise_b
+                return 2, k, mst[M_ISE_W], ise_b
             m += 1
-    return 0, n_samples, mst[4], ise_b
+    return 0, n_samples, mst[M_ISE_W], ise_b
 
 
 # --------------------------------------------------------------------------- Python side
 
 
+@dataclass(frozen=True)
 class PlantInputs:
-    """Everything the kernel and the reference integration share for one run."""
+    """Everything the kernel and the reference integration share for one run (:func:`prepare`).
 
-    def __init__(self, **kw):
-        self.__dict__.update(kw)
+    Step matrices are stacked per level: 0 the plant step h, 1 the half step of
+    the tower-shadow zone.
+    """
+
+    surface: CpSurface  # the Cp/Ct surface
+    plant: np.ndarray  # plant parameters, layout P_*
+    n: int  # control samples [-]
+    n_sub: int  # plant steps per control sample [-]
+    h: float  # plant step [s]
+    t: np.ndarray  # sample times [s], n + 1
+    wind: object  # wtftc.wind.WindSeries (v_rotor [m/s], ...)
+    alpha: np.ndarray  # fault level per blade [-], (n + 1, 3)
+    noise: np.ndarray  # measurement noise, (n + 1, 6) in omega_r, omega_g, T_g, beta_1..3 units
+    phi_dt: np.ndarray  # drive train (2)-(4), FOH: [level, 3, 3]
+    gam_dt: np.ndarray  # [level, 3, 2]
+    gsl_dt: np.ndarray  # [level, 3]
+    phi_dh: np.ndarray  # the half-step state for Simpson's rule: [level, 3, 3]
+    gam_dh: np.ndarray  # [level, 3, 2]
+    phi_tw: np.ndarray  # tower, FOH: [level, 2, 2]
+    gam_tw: np.ndarray  # [level, 2]
+    gsl_tw: np.ndarray  # [level, 2]
+    d_pitch: int  # pitch reference delay t_d [plant steps]
+    d_conv: int  # converter reference delay t_g,d [plant steps]
+    x0: np.ndarray  # initial plant state, layout X_*
+    fac_cum: np.ndarray  # cumulative blade-wind-factor table (factor_table)
+
+    def kernel_plant(self) -> KernelPlant:
+        """The arrays the compiled loop reads."""
+        return KernelPlant(self.plant, self.surface.packed, self.fac_cum, self.phi_dt, self.gam_dt, self.gsl_dt,
+                           self.phi_dh, self.gam_dh, self.phi_tw, self.gam_tw, self.gsl_tw)
 
 
 def _alpha_timeline(scenario: Scenario, turbine: Turbine, t: np.ndarray) -> np.ndarray:
@@ -800,7 +687,7 @@ def initial_state(turbine: Turbine, surface: CpSurface, v0: float, plant: np.nda
     except ValueError:
         beta = turbine.pitch.min_angle
         d = turbine.drive_train
-        theta = d.gear_ratio * (d.generator_friction * w_g + t_g) / (d.efficiency * d.torsion_stiffness)
+        theta = steady_twist(d, w_g, t_g)
         if turbine.torque_control.partial_load:
             ss = steady_state(v0, turbine, surface)
             w_r, w_g, t_g, theta = ss.omega_r, ss.omega_g, ss.T_g, ss.theta_delta
@@ -812,7 +699,7 @@ def initial_state(turbine: Turbine, surface: CpSurface, v0: float, plant: np.nda
         fac = np.ones(3)
         for _ in range(3):
             _aero(x, v0, fac, plant, surface.packed, aer)
-            x[X_XT] = aer[1] / (turbine.tower.modal_mass * turbine.tower.omega**2)
+            x[X_XT] = static_deflection(turbine.tower, aer[1])
     return x
 
 
@@ -842,12 +729,12 @@ def prepare(
     )
     noise = np.random.default_rng(s_noise).standard_normal((n + 1, 6)) * std if me.enabled else np.zeros((n + 1, 6))
     h = ts / n_sub
-    a, b = drive_train_matrices(turbine)
-    at, bt = tower_matrices(turbine)
+    a, b = drive_train_matrices(turbine.drive_train)
+    at, bt = tower_matrices(turbine.tower)
     lv = [h, 0.5 * h]  # level 0: the plant step; level 1: half steps in the tower-shadow zone
-    fo = [_foh(a, b, hh) for hh in lv]
-    zh = [_zoh(a, b, 0.5 * hh) for hh in lv]
-    ft = [_foh(at, bt, hh) for hh in lv]
+    fo = [foh(a, b, hh) for hh in lv]
+    zh = [foh(a, b, 0.5 * hh)[:2] for hh in lv]  # the half-step state for Simpson's rule
+    ft = [foh(at, bt, hh) for hh in lv]
     phi_dt = np.stack([f[0] for f in fo])
     gam_dt = np.stack([f[1] for f in fo])
     gsl_dt = np.stack([f[2][:, 0] for f in fo])
@@ -924,37 +811,36 @@ def simulate(
     pin = prepare(turbine, scenario, seed=seed, duration=duration, n_sub=n_sub)
     n = pin.n
     n_out = (n - 1) // decimation + 1
-    out_f = np.full((n_out, 8), np.nan)
-    out_b = np.full((n_out, 9), np.nan)
     x = pin.x0.copy()
     u0 = np.empty(N_U)
     u0[:3] = x[X_B : X_B + 3]
     u0[U_T_G] = x[X_TG]
-    cstate = np.array(controller.state0, dtype=np.float64, copy=True)
-    cparams = np.ascontiguousarray(controller.params, dtype=np.float64)
+    ctrl = KernelController(
+        int(controller.kind), np.ascontiguousarray(controller.params, dtype=np.float64),
+        np.array(controller.state0, dtype=np.float64, copy=True),
+        np.ascontiguousarray(controller.torque_params, dtype=np.float64),
+    )
     # --- recorded controller signals (issue 16): state entries named by spec.info["record"]
     rec = dict(controller.info.get("record", {}))
     rec_idx = np.array(list(rec.values()), dtype=np.int64)
-    out_c = np.full((n_out, rec_idx.size), np.nan)
+    out = KernelOutputs(np.full((n_out, N_OF), np.nan), np.full((n_out, N_OB), np.nan),
+                        np.full((n_out, rec_idx.size), np.nan), rec_idx, int(decimation))
+    series = KernelSeries(pin.wind.v_rotor, pin.alpha, pin.noise)
     t_k = time.perf_counter()
     c_k = time.thread_time()
-    status, k_end, ise_w, ise_b = _run(
-        x, pin.plant, pin.surface.packed, n, n_sub, pin.wind.v_rotor, pin.alpha, pin.noise,
-        pin.phi_dt, pin.gam_dt, pin.phi_tw, pin.gam_tw, pin.phi_dh, pin.gam_dh, pin.gsl_dt, pin.gsl_tw, pin.fac_cum, pin.d_pitch, pin.d_conv,
-        int(controller.kind), cparams, cstate, u0, decimation, out_f, out_b,
-        np.ascontiguousarray(controller.torque_params, dtype=np.float64), rec_idx, out_c,
-    )
+    status, k_end, ise_w, ise_b = _run(x, pin.kernel_plant(), series, n_sub, pin.d_pitch, pin.d_conv, ctrl, u0, out)
     kernel_time = time.perf_counter() - t_k
     kernel_cpu = time.thread_time() - c_k
     ts = pin.plant[P_TS]
     n_keep = n_out if status == 0 else min(n_out, k_end // decimation + 1)
-    f = out_f[:n_keep]
-    bb = out_b[:n_keep]
+    f = out.fast[:n_keep]
+    bb = out.blades[:n_keep]
     return SimResult(
-        t=f[:, 0].copy(), omega_g=f[:, 1].copy(), omega_r=f[:, 2].copy(),
-        beta=bb[:, 0:3].copy(), beta_meas=bb[:, 3:6].copy(), beta_ref=bb[:, 6:9].copy(),
-        T_g=f[:, 3].copy(), P_g=f[:, 4].copy(), v_eff=f[:, 5].copy(), tower_x=f[:, 6].copy(),
-        theta_f_true=f[:, 7].copy(),
+        t=f[:, OF_T].copy(), omega_g=f[:, OF_OMEGA_G].copy(), omega_r=f[:, OF_OMEGA_R].copy(),
+        beta=bb[:, OB_BETA : OB_BETA + 3].copy(), beta_meas=bb[:, OB_BETA_MEAS : OB_BETA_MEAS + 3].copy(),
+        beta_ref=bb[:, OB_BETA_REF : OB_BETA_REF + 3].copy(),
+        T_g=f[:, OF_T_G].copy(), P_g=f[:, OF_P_G].copy(), v_eff=f[:, OF_V_EFF].copy(), tower_x=f[:, OF_TOWER_X].copy(),
+        theta_f_true=f[:, OF_THETA_F].copy(),
         ise_omega_g=float(ise_w), ise_beta_dot=float(ise_b),
         status="ok" if status == 0 else "diverged",
         t_end=float(k_end * ts) if status else float(n * ts),
@@ -962,5 +848,5 @@ def simulate(
         wall_time=time.perf_counter() - t_wall,
         kernel_time=kernel_time,
         info={"controller": controller.name, "n_sub": n_sub, "kernel_cpu_time": kernel_cpu, "seed": scenario.seed if seed is None else int(seed)},
-        **{name: out_c[:n_keep, j].copy() for j, name in enumerate(rec)},  # v_hat, theta_f_hat (issue 16)
+        **{name: out.controller[:n_keep, j].copy() for j, name in enumerate(rec)},  # v_hat, theta_f_hat (issue 16)
     )

@@ -72,11 +72,11 @@ from wtftc.sim.kernel import (
     X_WR,
     X_XT,
     _controller_step,
-    drive_train_matrices,
     prepare,
-    tower_matrices,
 )
 from wtftc.turbine.aero import cp_ct_eval
+from wtftc.turbine.drivetrain import drive_train_matrices
+from wtftc.turbine.tower import tower_matrices
 from wtftc.wind import blade_wind_factor
 
 __all__ = ["reference_simulate", "ReferenceResult"]
@@ -179,8 +179,8 @@ def reference_simulate(
     surf = pin.surface.packed
     ts = p[P_TS]
     n = pin.n
-    a_dt, b_dt = drive_train_matrices(turbine)
-    a_tw, b_tw = tower_matrices(turbine)
+    a_dt, b_dt = drive_train_matrices(turbine.drive_train)
+    a_tw, b_tw = tower_matrices(turbine.tower)
     td, tgd = turbine.pitch.delay, turbine.converter.delay
     z = np.zeros(N_Z)
     z[:13] = pin.x0

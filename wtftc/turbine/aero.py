@@ -40,7 +40,6 @@ References
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 from functools import lru_cache
@@ -62,6 +61,7 @@ __all__ = [
     "cp_ct_grad",
     "aerodynamic_torque",
     "thrust",
+    "rotor_loads",
     "momentum_ct",
     "fit_spline_surface",
     "read_cp_ct_cq",
@@ -159,49 +159,8 @@ def _span(t, ncoef, x):
 
 
 @nb.njit(cache=True)
-def _basis3(t, i, x):
-    """Cubic B-spline basis N_{i-3..i} and first derivatives at x (Cox-de Boor)."""
-    dl1 = x - t[i]
-    dl2 = x - t[i - 1]
-    dl3 = x - t[i - 2]
-    dr1 = t[i + 1] - x
-    dr2 = t[i + 2] - x
-    dr3 = t[i + 3] - x
-    # degree 1
-    tmp = 1.0 / (dr1 + dl1)
-    a0 = dr1 * tmp
-    a1 = dl1 * tmp
-    # degree 2
-    tmp = a0 / (dr1 + dl2)
-    b0 = dr1 * tmp
-    sv = dl2 * tmp
-    tmp = a1 / (dr2 + dl1)
-    b1 = sv + dr2 * tmp
-    b2 = dl1 * tmp
-    # degree 3
-    e0 = t[i + 1] - t[i - 2]
-    e1 = t[i + 2] - t[i - 1]
-    e2 = t[i + 3] - t[i]
-    tmp = b0 / e0
-    c0 = dr1 * tmp
-    sv = dl3 * tmp
-    tmp = b1 / e1
-    c1 = sv + dr2 * tmp
-    sv = dl2 * tmp
-    tmp = b2 / e2
-    c2 = sv + dr3 * tmp
-    c3 = dl1 * tmp
-    # derivatives of the cubic basis from the quadratic one
-    d0 = -3.0 * b0 / e0
-    d1 = 3.0 * (b0 / e0 - b1 / e1)
-    d2 = 3.0 * (b1 / e1 - b2 / e2)
-    d3 = 3.0 * b2 / e2
-    return (c0, c1, c2, c3), (d0, d1, d2, d3)
-
-
-@nb.njit(cache=True)
 def _basis3r(t, i, x, rec, o):
-    """As :func:`_basis3`, with the reciprocal knot differences of span i at rec[o + 6 i]."""
+    """Cubic B-spline basis values and derivatives at x in span i, with the reciprocal knot differences of span i at rec[o + 6 i]."""
     q = o + 6 * i
     dl1 = x - t[i]
     dl2 = x - t[i - 1]
@@ -282,6 +241,46 @@ def cp_ct_eval(lam, beta, surf):
         vy += bx[a] * sy
         w += bx[a] * st
     return v, vx, vy, w
+
+
+@nb.njit(cache=True)
+def rotor_loads(omega_r, tower_velocity, beta, v_r, fac, rho_a, radius, lam_lo, lam_hi, b_lo, b_hi, surf, out):
+    """Rotor torque and thrust of the three blades, (1); out = [T_a [N m], F [N], v_eff [m/s]]; returns a status.
+
+    Blade i sees v_i = v_r*fac[i] - x_t' (fac: its wind factor 1 + w_s + w_t,
+    :mod:`wtftc.wind`; tower_velocity x_t' [m/s]) at the tip-speed ratio
+    lambda_i = omega_r R/v_i and its pitch beta[i] [rad]; each carries one third
+    of the rotor: T_a = sum_i rho A v_i^3 Cp(lambda_i, beta_i)/(6 omega_r),
+    F = sum_i rho A v_i^2 Ct(lambda_i, beta_i)/6 (``rho_a`` = rho*A [kg/m]).
+    Status: 0 ok, 1 NaN, 3 lambda outside [lam_lo, lam_hi], 4 beta outside
+    [b_lo, b_hi], 5 omega_r <= 0 or v_i <= 0.
+    """
+    wr = omega_r
+    if not (wr > 0.0):
+        return 5 if wr == wr else 1
+    q = rho_a / 6.0
+    ta = 0.0
+    f = 0.0
+    ve = 0.0
+    for i in range(3):
+        vf = v_r * fac[i]
+        ve += vf
+        v = vf - tower_velocity
+        if not (v > 0.0):
+            return 5 if v == v else 1
+        lam = wr * radius / v
+        if lam < lam_lo or lam > lam_hi:
+            return 3
+        b = beta[i]
+        if b < b_lo - 1e-12 or b > b_hi + 1e-12:
+            return 4
+        cp, _, _, ct = cp_ct_eval(lam, b, surf)
+        ta += q * v * v * v * cp / wr  # (1), one third of the rotor per blade
+        f += q * v * v * ct
+    out[0] = ta
+    out[1] = f
+    out[2] = ve / 3.0
+    return 0
 
 
 @nb.njit(cache=True)
@@ -509,8 +508,3 @@ def load_surface(aero: Aerodynamics) -> CpSurface:
     if model != "wtftc":
         model = str(Path(model).expanduser().resolve())
     return _load_cached(model)
-
-
-def beta_deg(beta: float) -> float:
-    """Helper: radians to degrees [deg]."""
-    return math.degrees(beta)

@@ -19,13 +19,13 @@ the Cp surface:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from wtftc.params import Turbine
 from wtftc.turbine.aero import CpSurface, cp_ct_grad
+from wtftc.turbine.drivetrain import steady_twist
 
 __all__ = ["OperatingPoint", "operating_point", "operating_trajectory", "steady_aero_torque"]
 
@@ -135,7 +135,7 @@ def operating_point(v: float, turbine: Turbine, surface: CpSurface) -> Operating
     c, c_l, c_b, _ = (float(x) for x in cp_ct_grad(lam, beta, surface))
     k = q * v**3 / w_r
     dt = turbine.drive_train
-    theta = dt.gear_ratio * (dt.generator_friction * w_g + t_g) / (dt.efficiency * dt.torsion_stiffness)
+    theta = steady_twist(dt, w_g, t_g)  # (3)
     return OperatingPoint(
         v=float(v),
         omega_r=w_r,
@@ -158,8 +158,3 @@ def operating_trajectory(v_array, turbine: Turbine, surface: CpSurface) -> dict[
     pts = [operating_point(float(v), turbine, surface) for v in np.atleast_1d(v_array)]
     names = OperatingPoint.__dataclass_fields__.keys()
     return {n: np.array([getattr(p, n) for p in pts]) for n in names}
-
-
-def beta_deg(op: OperatingPoint) -> float:
-    """Pitch of an operating point [deg]."""
-    return math.degrees(op.beta)

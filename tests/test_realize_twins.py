@@ -1,0 +1,88 @@
+"""The compiled run-time realisation against the numpy one (issue 13: one (24), twins pinned).
+
+:func:`wtftc.control.lpv_runtime.controller_at` re-implements (22)-(24) in
+numba for the 100 Hz loop and :func:`wtftc.control.lpv_runtime.discretize_nb`
+the Tustin and ZOH discretisations; the reference is
+:func:`wtftc.lpv.realize.controller_matrices` and
+:func:`wtftc.lpv.realize.discretize` (scipy's expm for the ZOH). A random
+solution of the AFTC's shape (X constant, everything else affine in two
+normalised parameters) packed by :func:`wtftc.control.lpv_runtime.lpv_params`
+must give the same controller at every point, to 1e-10 relative.
+"""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+from wtftc.control.lpv_runtime import controller_at, discretize_nb, lpv_params
+from wtftc.lpv.realize import controller_matrices, discretize
+from wtftc.params import PitchSystem
+
+N, NY = 5, 3
+BETA_LIMITS = (PitchSystem().min_angle, PitchSystem().max_angle)
+
+
+def _random_controller(seed: int = 7):
+    rng = np.random.default_rng(seed)
+
+    def sym(scale):
+        m = rng.standard_normal((N, N)) * scale
+        return m @ m.T + np.eye(N)
+
+    sol = {
+        "X0": sym(0.3), "X": np.zeros((2, N, N)),
+        "Y0": 0.1 * sym(0.3), "Y": 0.01 * rng.standard_normal((2, N, N)),
+        "Ah0": rng.standard_normal((N, N)), "Ah": 0.1 * rng.standard_normal((2, N, N)),
+        "Bh0": rng.standard_normal((N, NY)), "Bh": 0.1 * rng.standard_normal((2, N, NY)),
+        "Ch0": rng.standard_normal((1, N)), "Ch": 0.1 * rng.standard_normal((2, 1, N)),
+        "Dh0": rng.standard_normal((1, NY)), "Dh": 0.1 * rng.standard_normal((2, 1, NY)),
+    }
+    plant = types.SimpleNamespace(
+        n=N, n_theta=2, n_delta=0, ny=NY, nu=1,
+        A0=-np.eye(N) + 0.1 * rng.standard_normal((N, N)), A_theta=tuple(0.1 * rng.standard_normal((2, N, N))),
+        B2=rng.standard_normal((N, 1)), C2=rng.standard_normal((NY, N)),
+    )
+    par = [types.SimpleNamespace(range=(18.0, 25.0)), types.SimpleNamespace(range=(30.0, 125.0))]
+    traj = {"v": np.linspace(18.0, 25.0, 8), "beta": np.linspace(0.1, 0.4, 8), "omega_g_nom": 162.0,
+            "omega_r_nom": 1.7, "T_g": 3e4}
+    return types.SimpleNamespace(name="random", solution=sol, plant=plant, parameters=par, trajectory=traj,
+                                 scaling={"T_y": np.ones(NY), "T_u": np.ones(1)})
+
+
+def _numpy_controller(ctrl, t0, t1):
+    pl = ctrl.plant
+    A = pl.A0 + t0 * pl.A_theta[0] + t1 * pl.A_theta[1]
+    return controller_matrices(ctrl.solution, A, pl.B2, pl.C2, [t0, t1])
+
+
+@pytest.mark.parametrize("theta", [(-1.0, -1.0), (1.0, -1.0), (0.3, 0.7), (0.0, 0.0)])
+def test_compiled_realisation_24_matches_realize(theta):
+    ctrl = _random_controller()
+    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS)
+    assert n == N
+    got = controller_at(params, *theta)
+    want = _numpy_controller(ctrl, *theta)
+    for g, w, name in zip(got, want, ("Ac", "Bc", "Cc", "Dc"), strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-10 * np.abs(w).max(), err_msg=name)
+
+
+@pytest.mark.parametrize("method, code", [("tustin", 0), ("zoh", 1)])
+def test_compiled_discretisation_matches_realize(method, code):
+    ctrl = _random_controller()
+    Ac, Bc, Cc, Dc = _numpy_controller(ctrl, 0.3, -0.4)
+    h = 0.01
+    got = discretize_nb(Ac, Bc, Cc, Dc, h, code)
+    want = discretize(Ac, Bc, Cc, Dc, h, method)
+    for g, w, name in zip(got, want, ("Ad", "Bd", "Cd", "Dd"), strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-12 * np.abs(w).max(), err_msg=name)
+
+
+def test_the_pin_fails_when_the_twins_differ():
+    ctrl = _random_controller()
+    params, _ = lpv_params(ctrl, beta_limits=BETA_LIMITS)
+    got = controller_at(params, 0.3, 0.7)[0]
+    want = _numpy_controller(ctrl, 0.3, 0.69)[0]  # a slightly different theta_f
+    assert not np.allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
