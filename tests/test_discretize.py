@@ -39,8 +39,14 @@ def test_series_exponential_matches_scipy_on_the_plant(name, h):
 
 
 def _quad(a, b, h, weight, n=401):
+    """int_0^h exp(A (h - s)) B weight(s) ds by Simpson's rule, exp(A (h - s_k)) as powers of exp(A ds)."""
     s = np.linspace(0.0, h, n)
-    vals = np.array([scipy.linalg.expm(a * (h - si)) @ b * weight(si) for si in s])
+    step = scipy.linalg.expm(a * (s[1] - s[0]))
+    e = np.eye(a.shape[0])
+    vals = np.empty((n, *b.shape))
+    for k in range(n - 1, -1, -1):
+        vals[k] = e @ b * weight(s[k])
+        e = e @ step
     return scipy.integrate.simpson(vals, x=s, axis=0)
 
 
