@@ -10,7 +10,7 @@ import typer
 from typer.testing import CliRunner
 
 from wtftc import cli
-from wtftc.errors import ConfigError, NotYetImplemented
+from wtftc.errors import ConfigError
 
 runner = CliRunner()
 COMMANDS = ["validate", "config", "synthesize", "simulate", "verify", "tune", "table", "plot", "bracket"]
@@ -61,10 +61,9 @@ def _invoke(exc: BaseException):
     "exc,code,text",
     [
         (ConfigError(["f.yaml:3: a.b: bad (got 1; expected 2)"]), 2, "f.yaml:3: a.b: bad (got 1; expected 2)"),
-        (NotYetImplemented("wtftc table", 4), 1, "wtftc table: not yet implemented (issue 4)"),
         (FileNotFoundError(2, "No such file", "results/x.h5"), 2, "file not found: results/x.h5"),
         (ModuleNotFoundError("No module named 'wtftc.lpv.verify'", name="wtftc.lpv.verify"), 1,
-         "wtftc.lpv.verify is not yet implemented (issue 5)"),
+         "internal error: ModuleNotFoundError"),  # a broken install is a bug, not a feature to come
         (ModuleNotFoundError("No module named 'dask'", name="dask"), 1, "missing dependency 'dask'"),
         (RuntimeError("kaboom"), 1, "internal error: RuntimeError: kaboom"),
     ],
@@ -94,7 +93,7 @@ def test_verify_takes_a_controller_name(tmp_path, monkeypatch):
     from typer.testing import CliRunner
 
     import wtftc.cache
-    import wtftc.lpv.cli_support as cs
+    import wtftc.commands as cs
     from wtftc.cli import app
 
     monkeypatch.chdir(tmp_path)
@@ -105,7 +104,7 @@ def test_verify_takes_a_controller_name(tmp_path, monkeypatch):
     r = CliRunner().invoke(app, ["verify", "aftc_oracle"])  # an alias: its target's file, not there yet
     assert r.exit_code == 2 and "results/controllers/aftc.h5" in r.output and "wtftc synthesize" in r.output
     seen = []
-    target = wtftc.cache.stable_path("aftc")
+    target = wtftc.cache.stable_path("aftc", tmp_path)
     target.parent.mkdir(parents=True)
     target.write_bytes(b"")
     monkeypatch.setattr(cs, "verify_lines", lambda file, **kw: (seen.append(file), (True, ["ok"]))[1])

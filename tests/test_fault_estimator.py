@@ -18,18 +18,18 @@ import time
 import numba as nb
 import numpy as np
 import pytest
+from _simhelp import RESULTS_ROOT
 
 from wtftc.control.fault_estimator import (
     FaultEstimatorSettings,
-    _disc,
     fault_estimator_params,
     fault_estimator_state0,
     fault_estimator_step,
     fault_estimator_weights,
     model_grid,
-    pitch_discretization,
 )
 from wtftc.params import PitchSystem
+from wtftc.turbine.pitch import pitch_discretization, pitch_discretization_nb
 
 PITCH = PitchSystem()
 TS = 0.01
@@ -183,7 +183,7 @@ def test_closed_form_discretisation_matches_matrix_exponential(alpha, delay):
     phi, ga, gb, m, f = pitch_discretization(th, z, TS, delay)
     assert m == int(math.floor(delay / TS + 1e-9))
     p2, a2, b2, tmp = np.empty(4), np.empty(2), np.empty(2), np.empty(4)
-    _disc(th, z, TS, f, p2, a2, b2, tmp)
+    pitch_discretization_nb(th, z, TS, f, p2, a2, b2, tmp)
     np.testing.assert_allclose(p2, phi.ravel(), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(a2, ga, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(b2, gb, rtol=1e-9, atol=1e-12)
@@ -359,12 +359,12 @@ def test_cost_per_step_fits_the_simulation_budget():
 
 def _pi_run(scenario_name: str, duration: float, seed: int = 1):
     from wtftc.config import load_controller, load_scenario, load_turbine
-    from wtftc.control.factory import build_controller
+    from wtftc.sim.factory import build_controller
     from wtftc.sim.kernel import simulate
 
     tb = load_turbine("sloth2010")
     sc = load_scenario(scenario_name)
-    spec = build_controller(load_controller("reference"), tb, sc)
+    spec = build_controller(load_controller("reference"), tb, sc, root=RESULTS_ROOT)
     # decimation 1: the full-rate measured pitch and the references the PI sent
     r = simulate(tb, sc, spec, seed=seed, duration=duration, decimation=1)
     assert r.ok, r.reason

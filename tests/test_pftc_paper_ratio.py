@@ -13,10 +13,10 @@ import json
 
 import h5py
 import pytest
+from _simhelp import RESULTS_ROOT
 
 from wtftc.cache import ensure_controller
-from wtftc.config import load_controller
-from wtftc.lpv.cli_support import default_turbine
+from wtftc.config import default_turbine, load_controller
 from wtftc.lpv.verify import verify_file
 
 PAPER_RATIO = 1.0 / 0.556  # paper Sec. IV: gamma_f = 1, gamma_AFTC = 0.556
@@ -27,7 +27,7 @@ def shipped():
     tb = default_turbine()
     out = {}
     for name in ("aftc", "pftc"):
-        res = ensure_controller(load_controller(name), tb, verify_fn=lambda p: verify_file(p))
+        res = ensure_controller(load_controller(name), tb, root=RESULTS_ROOT, verify_fn=lambda p: verify_file(p))
         with h5py.File(res.path, "r") as f:
             out[name] = {k: f.attrs[k] for k in f.attrs}
     return out

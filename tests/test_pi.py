@@ -6,12 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from _simhelp import RESULTS_ROOT
 
 from wtftc.config import ReferenceControllerConfig
-from wtftc.control.factory import build_controller
+from wtftc.control.interface import KIND_PI, N_U, N_Y, U_T_G, Y_OMEGA_G, Y_TS
 from wtftc.control.pi import gain_schedule, pi_step, reference_pi
 from wtftc.params import AirContent, MeanWind, Scenario, Turbine, Wind
-from wtftc.sim.interface import KIND_PI, N_U, N_Y, U_T_G, Y_OMEGA_G, Y_TS
+from wtftc.sim.factory import build_controller
 from wtftc.turbine.aero import load_surface
 from wtftc.turbine.operating_point import operating_point
 
@@ -26,7 +27,8 @@ def _y(omega_g, ts=0.01):
 
 
 def test_pi_step_matches_the_benchmark_law():
-    spec = reference_pi(generator_torque=3.2e4, beta0_deg=10.0)
+    spec = reference_pi(kp=4.0, ki=1.0, rated_generator_speed=162.0, beta_min_deg=-2.0, beta_max_deg=90.0,
+                        generator_torque=3.2e4, beta0_deg=10.0)  # the values of the hand computation below
     st = spec.state0.copy()
     u = np.zeros(N_U)
     pi_step(0.0, _y(163.0), st, spec.params, u)  # e = +1 rad/s
@@ -37,7 +39,8 @@ def test_pi_step_matches_the_benchmark_law():
 
 
 def test_pi_output_and_integrator_clamped_to_pitch_limits():
-    spec = reference_pi(generator_torque=3.2e4, beta0_deg=0.0)
+    spec = reference_pi(kp=4.0, ki=1.0, rated_generator_speed=162.0, beta_min_deg=-2.0, beta_max_deg=90.0,
+                        generator_torque=3.2e4, beta0_deg=0.0)
     st = spec.state0.copy()
     u = np.zeros(N_U)
     for _ in range(1000):
@@ -72,7 +75,7 @@ def test_gain_schedule_keeps_loop_gain_constant(surface):
 
 def test_scheduled_pi_scales_the_gains(surface):
     sc = Scenario(wind=Wind(mean=MeanWind(kind="constant", speed=25.0)))
-    spec = build_controller(ReferenceControllerConfig(scheduled=True), TURBINE, sc)
+    spec = build_controller(ReferenceControllerConfig(scheduled=True), TURBINE, sc, root=RESULTS_ROOT)
     assert spec.kind == KIND_PI and spec.params[6] == 1.0
     st = spec.state0.copy()  # steady pitch at 25 m/s
     u = np.zeros(N_U)
@@ -84,7 +87,7 @@ def test_scheduled_pi_scales_the_gains(surface):
 
 def test_factory_starts_at_the_steady_pitch_and_rated_torque(surface):
     sc = Scenario(wind=Wind(mean=MeanWind(kind="piecewise_linear", times=[0, 10], speeds=[18, 25])))
-    spec = build_controller(ReferenceControllerConfig(), TURBINE, sc)
+    spec = build_controller(ReferenceControllerConfig(), TURBINE, sc, root=RESULTS_ROOT)
     op = operating_point(18.0, TURBINE, surface)
     assert spec.state0[0] == pytest.approx(math.degrees(op.beta))
     assert spec.params[5] == pytest.approx(TURBINE.generator.rated_torque)
@@ -98,7 +101,7 @@ def _mean_speed_error_pct(duration, scheduled=False, v=21.5, air=7.0):
         wind=Wind(mean=MeanWind(kind="constant", speed=v)),
         air_content=AirContent(value_pct=air),
     )
-    spec = build_controller(ReferenceControllerConfig(scheduled=scheduled), TURBINE, sc)
+    spec = build_controller(ReferenceControllerConfig(scheduled=scheduled), TURBINE, sc, root=RESULTS_ROOT)
     res = simulate(TURBINE, sc, spec, seed=5, duration=duration)
     assert res.status == "ok", res.reason
     w = TURBINE.generator.rated_speed

@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 from tabulate import tabulate
 
-from wtftc.lpv.cli_support import pftc_plant_for
+from wtftc.commands import pftc_plant_for
 from wtftc.lpv.pftc import synthesize_pftc
 from wtftc.lpv.settings import LPVLyapunov
 

@@ -1,18 +1,16 @@
 """The ``wtftc`` command line. The only module that talks to the user.
 
 Every command is one thin function: it parses options, calls one library
-function (imported lazily inside the body, so a module that does not exist
-yet cannot break ``wtftc --help``) and prints the result. Errors never show
-a traceback (set ``WTFTC_DEBUG=1`` to see one):
+function (imported lazily inside the body, so ``wtftc --help`` stays fast) and
+prints the result. Errors never show a traceback (set ``WTFTC_DEBUG=1`` to see
+one):
 
 - :class:`wtftc.errors.ConfigError`: one ``file:line: key: message`` line per
   problem on stderr, exit code 2;
-- :class:`wtftc.errors.NotYetImplemented`, or an import of a wtftc module that
-  does not exist yet: ``not yet implemented (issue N)``, exit code 1;
-- missing files and other expected errors: one line, exit code 1.
-
-To fill in a command: replace the ``raise NotYetImplemented(...)`` line of its
-body with the lazy import and the call; keep the signature.
+- a bad file or value the user gave (:class:`wtftc.errors.UsageError`, a
+  missing, directory or unreadable path): one line, exit code 2;
+- a missing optional dependency: one line naming it, exit code 1;
+- other expected errors: one line, exit code 1.
 """
 
 import enum
@@ -26,7 +24,7 @@ from typing import Annotated
 
 import typer
 
-from wtftc.errors import ConfigError, Interrupted, NotYetImplemented, UsageError, WtftcError
+from wtftc.errors import ConfigError, Interrupted, UsageError, WtftcError
 
 # cvxpy warns "Solution may be inaccurate" for status optimal_inaccurate; the CLI shows
 # that status as data in the synthesis/verify tables, so the line-numbered warning is noise.
@@ -61,35 +59,6 @@ config_app = typer.Typer(
     help="Inspect configurations.", no_args_is_help=True, pretty_exceptions_enable=False
 )
 app.add_typer(config_app, name="config")
-
-# Which issue brings a wtftc module that may not exist yet (for the error message).
-_MODULE_ISSUE = {
-    "wtftc.config": 2,
-    "wtftc.turbine": 3,
-    "wtftc.wind": 3,
-    "wtftc.sim.kernel": 3,
-    "wtftc.sim.result": 3,
-    "wtftc.sim.reference": 3,
-    "wtftc.plots": 3,
-    "wtftc.control.wind_estimator": 4,
-    "wtftc.control.factory": 4,
-    "wtftc.metrics": 4,
-    "wtftc.sim.runner": 4,
-    "wtftc.report": 4,
-    "wtftc.lpv": 5,
-    "wtftc.cache": 5,
-    "wtftc.control.fault_estimator": 7,
-    "wtftc.sim.sweep": 8,
-    "wtftc.sim.executors": 8,
-}
-
-
-def _issue_of(module: str) -> int | None:
-    for prefix, issue in sorted(_MODULE_ISSUE.items(), key=lambda kv: -len(kv[0])):
-        if module == prefix or module.startswith(prefix + "."):
-            return issue
-    return None
-
 
 def _err(line: str) -> None:
     typer.echo(line, err=True)
@@ -204,18 +173,11 @@ def _report(exc: Exception) -> int:
     if _is_user_file_error(exc):
         _err(f"wtftc: {exc}")
         return 2
-    if isinstance(exc, NotYetImplemented):
-        _err(str(exc))
-        return exc.exit_code
     if isinstance(exc, WtftcError):
         _err(f"wtftc: {exc}")
         return exc.exit_code
     if isinstance(exc, ImportError):
         mod = exc.name or ""
-        issue = _issue_of(mod)
-        if mod.startswith("wtftc") and issue is not None:
-            _err(f"wtftc: {mod} is not yet implemented (issue {issue})")
-            return 1
         if not mod.startswith("wtftc"):
             _err(f"wtftc: missing dependency '{mod}' ({exc}); try: pip install -e '.[dask]'")
             return 1
@@ -432,7 +394,7 @@ def synthesize(
     force: Annotated[bool, typer.Option(help="Re-solve even if a cached controller matches.")] = False,
 ) -> None:
     """Synthesise the LPV controllers (LMIs) into results/controllers/."""
-    from wtftc.lpv.cli_support import synthesis_names, synthesize_targets
+    from wtftc.commands import synthesis_names, synthesize_targets
 
     names = synthesis_names(controller)
     current: list[_Waiting] = []
@@ -441,7 +403,7 @@ def synthesize(
         if current:
             current[0].relabel(f"synthesize {name}: {line}; next solve")
 
-    lines = synthesize_targets(names, force=force, progress=step)
+    lines = synthesize_targets(names, root=Path.cwd(), force=force, progress=step)
     label = f"synthesize: loading the configs ({len(names)} controller(s))"
     while True:
         # the library yields a line per step and never prints; the wait for the next line
@@ -478,7 +440,7 @@ def tune(
     """Compute the PI gains by their tuning rule; print them and the loop margins at 7 % and 15 % (issue 14)."""
     from tabulate import tabulate
 
-    from wtftc.control.pi_tuning import tuning_report
+    from wtftc.commands import tuning_report
 
     _err("wtftc: linearising the loop at each wind and searching the gains (a few seconds)")
     for name, res in tuning_report(_split(controller), turbine):
@@ -517,7 +479,7 @@ def verify(
 
     Exit code 0 when every check passes, 1 when any fails (the table says which).
     """
-    from wtftc.lpv.cli_support import verify_lines
+    from wtftc.commands import verify_lines
 
     if not file.exists() and file.suffix != ".h5" and len(file.parts) == 1:
         file = _controller_file(str(file))
@@ -562,7 +524,7 @@ def bracket(
     statuses (docs/pftc.md, "gamma_f bracket"); numerical failures are retried with the other solver
     and with rescaling first.
     """
-    from wtftc.lpv.cli_support import bracket_markdown, bracket_table, pftc_plant_for
+    from wtftc.commands import bracket_markdown, bracket_table, pftc_plant_for
     from wtftc.lpv.pftc import bracket_gamma_f
     from wtftc.plots import plot_bracket
 
@@ -602,16 +564,20 @@ def bracket(
 def _controller_file(name: str) -> Path:
     """The stable file of LPV controller ``name`` (an alias: its target's) for the default study's turbine."""
     from wtftc.cache import stable_path
-    from wtftc.config import LPVControllerConfig, available, load_controller
-    from wtftc.control.lpv_runtime import synthesis_config
-    from wtftc.lpv.cli_support import default_turbine
+    from wtftc.config import (
+        LPVControllerConfig,
+        available,
+        default_turbine,
+        load_controller,
+        synthesis_config,
+    )
 
     cfg = load_controller(name)  # an unknown name: exit 2 naming the known ones
     if not isinstance(cfg, LPVControllerConfig):
         lpv = [n for n in available("controller") if isinstance(load_controller(n), LPVControllerConfig)]
         raise UsageError(f"verify: '{name}' is a {cfg.type} controller, not an LPV controller "
                          f"(expected a file or one of: {', '.join(lpv)})")
-    path = stable_path(synthesis_config(cfg).name, turbine=default_turbine())
+    path = stable_path(synthesis_config(cfg).name, Path.cwd(), turbine=default_turbine())
     if not path.exists():
         raise UsageError(f"verify: no synthesised controller '{name}' at {path}; "
                          f"run `wtftc synthesize --controller {name}` first")
@@ -716,7 +682,7 @@ def simulate(
                   "missing from the cache is synthesised first, about half a minute each)"):
         plan = plan_from_config(
             study=study, scenarios=_split(scenario), controllers=_split(controller),
-            duration=duration, seeds=seeds, out=out,
+            duration=duration, seeds=seeds, out=out, root=Path.cwd(),
         )
     n_jobs = jobs
     if executor == Executor.local:
@@ -869,7 +835,7 @@ def _gamma_table(study: str, folder: Path) -> None:
         if getattr(cfg, "type", None) != "lpv":
             continue
         base = cfg.synthesis_of or name
-        path = stable_path(base, None, turbine)
+        path = stable_path(base, Path.cwd(), turbine)
         if not path.exists():
             raise FileNotFoundError(2, f"no synthesised controller for '{name}' (run wtftc synthesize)", str(path))
         with h5py.File(path, "r") as f:
@@ -1057,7 +1023,7 @@ def _plot_linear(what: str, study: str, out: Path | None, names: list[str] | Non
     base = out if out is not None and out.suffix else (out or Path("results") / "analysis") / what
     turbine = load_study(study).turbine
     skipped: list[str] = []
-    entries = analysis_controllers(names, skipped=skipped)
+    entries = analysis_controllers(names, root=Path.cwd(), skipped=skipped)
     if skipped:
         _status(f"{what}: left out (not synthesised; run wtftc synthesize): {', '.join(skipped)}")
     if what == "sigma":

@@ -25,8 +25,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from wtftc import _jit  # noqa: F401
-from wtftc.params import Scenario, Turbine
-from wtftc.sim.interface import (
+from wtftc.control.interface import (
     N_U,
     N_Y,
     U_T_G,
@@ -39,6 +38,7 @@ from wtftc.sim.interface import (
     Y_V_TRUE,
     ControllerSpec,
 )
+from wtftc.params import Scenario, Turbine
 from wtftc.sim.kernel import (
     P_B_HI,
     P_B_LO,
@@ -72,11 +72,11 @@ from wtftc.sim.kernel import (
     X_WR,
     X_XT,
     _controller_step,
-    drive_train_matrices,
     prepare,
-    tower_matrices,
 )
 from wtftc.turbine.aero import cp_ct_eval
+from wtftc.turbine.drivetrain import drive_train_matrices
+from wtftc.turbine.tower import tower_matrices
 from wtftc.wind import blade_wind_factor
 
 __all__ = ["reference_simulate", "ReferenceResult"]
@@ -179,8 +179,8 @@ def reference_simulate(
     surf = pin.surface.packed
     ts = p[P_TS]
     n = pin.n
-    a_dt, b_dt = drive_train_matrices(turbine)
-    a_tw, b_tw = tower_matrices(turbine)
+    a_dt, b_dt = drive_train_matrices(turbine.drive_train)
+    a_tw, b_tw = tower_matrices(turbine.tower)
     td, tgd = turbine.pitch.delay, turbine.converter.delay
     z = np.zeros(N_Z)
     z[:13] = pin.x0
