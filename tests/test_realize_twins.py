@@ -4,7 +4,10 @@
 numba for the 100 Hz loop and :func:`wtftc.control.lpv_runtime.discretize_nb`
 the Tustin and ZOH discretisations; the reference is
 :func:`wtftc.lpv.realize.controller_matrices` and
-:func:`wtftc.lpv.realize.discretize` (scipy's expm for the ZOH). A random
+:func:`wtftc.lpv.realize.discretize` (scipy's expm for the ZOH). The run-time
+Tustin step of issue 17 (one solve with S(theta) = M' - (h/2)P(theta),
+:func:`wtftc.control.lpv_runtime.tustin_at`) is pinned to the same
+reference, and a whole ``lpv_step`` to the kept explicit step. A random
 solution of the AFTC's shape (X constant, everything else affine in two
 normalised parameters) packed by :func:`wtftc.control.lpv_runtime.lpv_params`
 must give the same controller at every point, to 1e-10 relative.
@@ -17,7 +20,30 @@ import types
 import numpy as np
 import pytest
 
-from wtftc.control.lpv_runtime import controller_at, discretize_nb, lpv_params
+from wtftc.control.interface import (
+    N_U,
+    N_Y,
+    Y_BETA1,
+    Y_BETA2,
+    Y_BETA3,
+    Y_OMEGA_G,
+    Y_OMEGA_R,
+    Y_THETA_F_TRUE,
+    Y_TS,
+    Y_V_TRUE,
+)
+from wtftc.control.lpv_runtime import (
+    H_EXPLICIT,
+    N_S_EXTRA,
+    S_LATCH,
+    S_V_OFF,
+    controller_at,
+    discretize_nb,
+    lpv_params,
+    lpv_step,
+    tustin_at,
+    tustin_matrices,
+)
 from wtftc.lpv.realize import controller_matrices, discretize
 from wtftc.params import PitchSystem
 
@@ -86,3 +112,53 @@ def test_the_pin_fails_when_the_twins_differ():
     got = controller_at(params, 0.3, 0.7)[0]
     want = _numpy_controller(ctrl, 0.3, 0.69)[0]  # a slightly different theta_f
     assert not np.allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("theta", [(-1.0, -1.0), (1.0, 1.0), (0.3, -0.7)])
+def test_tustin_s_form_matches_the_explicit_realisation(theta):
+    """Issue 17: A_d = 2 M' S^-1 - I, B_d = h M' S^-1 B_c, C_d = Q S^-1, D_d = D_c + (h/2) Q S^-1 B_c with
+    S = M' - (h/2) P(theta) from precomputed quadratic coefficients equal (24) + Tustin."""
+    ctrl = _random_controller()
+    params, _ = lpv_params(ctrl, beta_limits=BETA_LIMITS)
+    h = 0.01
+    want = discretize(*_numpy_controller(ctrl, *theta), h, "tustin")
+    got = tustin_matrices(*tustin_at(params, *theta, h), h)
+    for g, w, name in zip(got, want, ("Ad", "Bd", "Cd", "Dd"), strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-10 * np.abs(w).max(), err_msg=name)
+
+
+def _step(params, ys_omega_g, explicit, scale=1.0):
+    p = params.copy()
+    p[H_EXPLICIT] = 1.0 if explicit else 0.0
+    n = int(p[0])
+    state = np.zeros(n + N_S_EXTRA)
+    state[:n] = scale * np.linspace(-0.2, 0.3, n)
+    state[n + S_V_OFF] = 21.0
+    y = np.zeros(N_Y)
+    y[Y_OMEGA_G] = ys_omega_g
+    y[Y_OMEGA_R] = 1.7
+    y[Y_BETA1] = y[Y_BETA2] = y[Y_BETA3] = 0.2
+    y[Y_V_TRUE] = 21.0
+    y[Y_THETA_F_TRUE] = 80.0
+    y[Y_TS] = 0.01
+    u = np.zeros(N_U)
+    lpv_step(0.0, y, state, p, u)
+    return u, state
+
+
+@pytest.mark.parametrize("omega_g, scale, branch", [
+    (162.3, 1.0, "free"), (175.0, 1.0, "clipped at beta_min: conditional update"),
+    (150.0, 1.0, "clipped at beta_max: conditional update"), (161.9, -3.0, "partial-load latch: tracking state"),
+])
+def test_the_one_solve_step_matches_the_explicit_step(omega_g, scale, branch):
+    ctrl = _random_controller()
+    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0)
+    u_ref, s_ref = _step(params, omega_g, explicit=True, scale=scale)
+    u, s = _step(params, omega_g, explicit=False, scale=scale)
+    lo, hi = BETA_LIMITS
+    took = ("partial-load latch: tracking state" if s_ref[n + S_LATCH] > 0.5 else
+            "clipped at beta_min: conditional update" if u_ref[0] == lo else
+            "clipped at beta_max: conditional update" if u_ref[0] == hi else "free")
+    assert took == branch  # each case exercises the branch it names
+    np.testing.assert_allclose(u, u_ref, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(s, s_ref, rtol=1e-9, atol=1e-9 * np.abs(s_ref).max())

@@ -144,7 +144,7 @@ _P_Z0 = 23
 _P_ZHA = 24
 _P_LP = 25
 _HEADER = 26
-_STRIDE = 12
+_STRIDE = 13  # per model: theta, phi (4), gam_a (2), gam_b (2), K (2), s_v, log(s_v)
 
 # state header indices
 _S_K = 0  # samples processed
@@ -261,6 +261,7 @@ def fault_estimator_params(
         blk[7:9] = gam_b
         blk[9:11] = k
         blk[11] = sv
+        blk[12] = math.log(sv)  # once here, not 3 times per model and sample (issue 17)
         blocks.append(blk)
     return np.concatenate([head, *blocks]).astype(np.float64)
 
@@ -374,6 +375,7 @@ def _mm_step(y, state, params, u_a, u_b, learn, first):
         k0 = params[o + 9]
         k1 = params[o + 10]
         sv = params[o + 11]
+        log_sv = params[o + 12]
         for b in range(3):
             j = xo + 6 * i + 2 * b
             p0 = state[j]
@@ -390,7 +392,7 @@ def _mm_step(y, state, params, u_a, u_b, learn, first):
             e = y[3 + b] - p0  # innovation
             state[j] = p0 + k0 * e
             state[j + 1] = p1 + k1 * e
-            state[lo_ + 3 * i + b] = -0.5 * (e * e / sv + math.log(sv)) if state[so + 3 + b] > 0.5 else 0.0
+            state[lo_ + 3 * i + b] = -0.5 * (e * e / sv + log_sv) if state[so + 3 + b] > 0.5 else 0.0
     nw = 3 if perblade else 1
     for w in range(nw):
         any_use = False

@@ -11,10 +11,18 @@ At every sample (100 Hz):
    both clipped to the design box and normalised. The fault estimator runs at
    every sample whenever it is packed (always for the AFTC, also with the
    oracle source, so its state stays current); the PFTC packs neither;
-2. the continuous controller at theta by (24) (X constant, N = I,
-   M' = I - X*Y(theta); :mod:`wtftc.lpv.realize`), re-implemented here in
-   numba, then discretised with the sample time (Tustin by default, ZOH on
-   request): x_c[k+1] = A_d*x_c[k] + B_d*y_s[k], u_s[k] = C_d*x_c[k] + D_d*y_s[k];
+2. the controller at theta by (24) (X constant, N = I, M' = I - X*Y(theta);
+   :mod:`wtftc.lpv.realize`), discretised with the sample time (Tustin by
+   default, ZOH on request): x_c[k+1] = A_d*x_c[k] + B_d*y_s[k],
+   u_s[k] = C_d*x_c[k] + D_d*y_s[k]. Tustin runs in the S form (issue 17):
+   with A_c = P(theta) M'^-1 and C_c = Q(theta) M'^-1, S = M' - (h/2) P is
+   quadratic in theta, its coefficient blocks are packed once
+   (:func:`tustin_coefficients`), and a sample is one solve
+   z = S^-1 (x_c + (h/2) B_c y_s): u_s = Q z + D_c y_s, x_c+ = 2 M' z - x_c
+   (:func:`tustin_at`). ZOH, and Tustin with ``explicit_realization`` (the
+   kept pre-issue-17 reference, ``H_EXPLICIT``), build (24) explicitly
+   (:func:`controller_at`, :func:`discretize_nb`); ``tests/test_realize_twins.py``
+   pins all of them to :mod:`wtftc.lpv.realize`;
 3. y_s are the deviations from the trajectory point at v_hat, in synthesis units:
    [(omega_g - omega_g,nom)/1, (omega_r - omega_r,nom)/0.01, (mean beta - beta_op(v_hat))/1 deg];
 4. beta_ref = beta_op(v_hat) + T_u*u_s (collective, clipped to the pitch range),
@@ -45,7 +53,9 @@ Parameter vector layout (``params``, float64): a header of ``N_HEADER`` entries 
 
     trajectory v [n_traj], beta [n_traj]; matrices (C order):
     X, Y0, Y1, Y2, Ah0..2, Bh0..2 (n x 3), Ch0..2 (1 x n), Dh0..2 (1 x 3),
-    A0, A1, A2, B2 (n x 1), C2 (3 x n); then the estimator and diagnosis-error parameters.
+    A0, A1, A2, B2 (n x 1), C2 (3 x n); then the estimator and diagnosis-error parameters;
+    then the Tustin S-form blocks (at ``H_TUSTIN``): M' (3 blocks, n x n), P (6, n x n),
+    Q (6, 1 x n), B_c (3, n x 3), D_c (3, 1 x 3) on the monomials 1, t0, t1, t0^2, t0 t1, t1^2.
 
 State vector: [x_c (n), beta_ref_prev, v_off, theta_f, partial-load latch (0/1), wind estimator state, fault estimator
 state, diagnosis-error state]. ``theta_f`` (index n + S_THETA_F, also ``spec.info["theta_f_index"]``) is
@@ -111,7 +121,9 @@ H_DIAG_PARAMS = 32  # offset of the diagnosis-error params
 H_DIAG_PARAMS_LEN = 33  # their length (0: no diagnosis error)
 H_DIAG_STATE = 34  # offset of the diagnosis-error state (in ``state``)
 H_DIAG_STATE_LEN = 35  # its length
-N_HEADER = 36
+H_TUSTIN = 36  # offset of the Tustin S-form coefficient blocks (issue 17, :func:`tustin_coefficients`)
+H_EXPLICIT = 37  # 1: Tustin from the explicit (24) at every sample, the pre-issue-17 reference (bench, tests)
+N_HEADER = 38
 
 # --- state layout after the controller state x_c (index n + S_*)
 S_BETA_REF = 0  # the last collective beta_ref [rad]
@@ -229,6 +241,209 @@ def _tracking_state(Ad, Bd, Cd, Dd, ys, u_t):
     return z[:n]
 
 
+# ---------------------------------------------------------------- issue 17: the Tustin step through S(theta)
+
+# monomials of the quadratic coefficient blocks: 1, t0, t1, t0^2, t0*t1, t1^2
+N_MONO = 6
+
+
+def _affine(c0, c1, c2) -> list[np.ndarray]:
+    z = np.zeros_like(c0)
+    return [np.asarray(c0, float), np.asarray(c1, float), np.asarray(c2, float), z, z, z]
+
+
+def _pmul(a: list[np.ndarray], b: list[np.ndarray]) -> list[np.ndarray]:
+    """Product of two affine polynomials in (t0, t1) on the monomials 1, t0, t1, t0^2, t0 t1, t1^2."""
+    return [a[0] @ b[0], a[0] @ b[1] + a[1] @ b[0], a[0] @ b[2] + a[2] @ b[0], a[1] @ b[1],
+            a[1] @ b[2] + a[2] @ b[1], a[2] @ b[2]]
+
+
+def _lmul(m: np.ndarray, a: list[np.ndarray]) -> list[np.ndarray]:
+    return [m @ c for c in a]
+
+
+def _rmul(a: list[np.ndarray], m: np.ndarray) -> list[np.ndarray]:
+    return [c @ m for c in a]
+
+
+def _add(*ps: list[np.ndarray]) -> list[np.ndarray]:
+    return [sum(cs) for cs in zip(*ps, strict=True)]
+
+
+def _neg(a: list[np.ndarray]) -> list[np.ndarray]:
+    return [-c for c in a]
+
+
+def tustin_coefficients(X, Y, Ah, Bh, Ch, Dh, A, B2, C2) -> list[list[np.ndarray]]:
+    """Coefficient blocks of M'(theta), P(theta), Q(theta), B_c(theta), D_c(theta) [synthesis units].
+
+    With N = I and M' = I - X*Y(theta) (22), (24) is A_c = P*M'^-1 with
+    P = A^ - B^ C2 Y - X (A - B2 D_c C2) Y - X B2 C^, and (23c) C_c = Q*M'^-1 with
+    Q = C^ - D_c C2 Y. The Tustin discretisation then needs only S = M' - (h/2) P:
+
+        A_d = 2 M' S^-1 - I,  B_d = h M' S^-1 B_c,  C_d = Q S^-1,  D_d = D_c + (h/2) Q S^-1 B_c
+
+    so one sample is one solve z = S^-1 (x + (h/2) B_c y): u = Q z + D_c y,
+    x+ = 2 M' z - x. Each block is given on the monomials 1, t0, t1, t0^2,
+    t0 t1, t1^2 (the affine ones have zero quadratic terms). ``Y, Ah, ...`` are
+    [c0, c1, c2] (affine in the normalised theta); ``X`` is constant.
+    """
+    n = X.shape[0]
+    Yp, Ahp, Bhp, Chp, Dcp, Ap = (_affine(*c) for c in (Y, Ah, Bh, Ch, Dh, A))
+    Mp = _add(_affine(np.eye(n), np.zeros((n, n)), np.zeros((n, n))), _neg(_lmul(X, Yp)))  # (22), N = I
+    XB2 = X @ B2
+    Bc = _add(Bhp, _neg(_lmul(XB2, Dcp)))  # (23b)
+    left = _add(_neg(_rmul(Bhp, C2)), _neg(_lmul(X, Ap)), _lmul(XB2, _rmul(Dcp, C2)))
+    P = _add(Ahp, _neg(_lmul(XB2, Chp)), _pmul(left, Yp))  # (24): A_c = P M'^-1
+    Q = _add(Chp, _neg(_pmul(_rmul(Dcp, C2), Yp)))  # (23c): C_c = Q M'^-1
+    return [Mp, P, Q, Bc, Dcp]
+
+
+@nb.njit(cache=True)
+def _poly_at(params, off, r, c, nmono, mono, out):
+    """out = sum_k mono[k]*block_k over ``nmono`` (r x c) blocks at ``off``; returns the next offset."""
+    for i in range(r):
+        for j in range(c):
+            out[i, j] = params[off + i * c + j]
+    for k in range(1, nmono):
+        o = off + k * r * c
+        w = mono[k]
+        for i in range(r):
+            for j in range(c):
+                out[i, j] += w * params[o + i * c + j]
+    return off + nmono * r * c
+
+
+@nb.njit(cache=True)
+def _lu_factor(a, piv):
+    """In-place LU factorisation with partial pivoting of the square ``a`` (row swaps in ``piv``)."""
+    n = a.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                p = i
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                tmp = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = tmp
+        d = a[k, k]
+        for i in range(k + 1, n):
+            a[i, k] /= d
+            f = a[i, k]
+            for j in range(k + 1, n):
+                a[i, j] -= f * a[k, j]
+
+
+@nb.njit(cache=True)
+def _lu_solve(lu, piv, b):
+    """Solve with the factors of :func:`_lu_factor`; ``b`` is overwritten with the solution."""
+    n = lu.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= lu[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= lu[i, j] * b[j]
+        b[i] = s / lu[i, i]
+
+
+@nb.njit(cache=True)
+def tustin_at(params, t0, t1, h):
+    """The Tustin-discretised controller at normalised theta in the S form (issue 17).
+
+    Returns (S factored in place, pivots, M', Q, B_c, D_c) at theta, from the
+    coefficient blocks of :func:`tustin_coefficients`; S = M' - (h/2) P(theta).
+    Pinned to :func:`controller_at` + :func:`discretize_nb` by ``tests/test_realize_twins.py``.
+    """
+    n = int(params[H_N])
+    off = int(params[H_TUSTIN])
+    mono = np.empty(N_MONO)
+    mono[0] = 1.0
+    mono[1] = t0
+    mono[2] = t1
+    mono[3] = t0 * t0
+    mono[4] = t0 * t1
+    mono[5] = t1 * t1
+    Mp = np.empty((n, n))
+    S = np.empty((n, n))
+    Q = np.empty((1, n))
+    Bc = np.empty((n, _NY))
+    Dc = np.empty((1, _NY))
+    off = _poly_at(params, off, n, n, 3, mono, Mp)
+    off = _poly_at(params, off, n, n, N_MONO, mono, S)  # P(theta) for now
+    off = _poly_at(params, off, 1, n, N_MONO, mono, Q)
+    off = _poly_at(params, off, n, _NY, 3, mono, Bc)
+    off = _poly_at(params, off, 1, _NY, 3, mono, Dc)
+    hh = 0.5 * h
+    for i in range(n):
+        for j in range(n):
+            S[i, j] = Mp[i, j] - hh * S[i, j]
+    piv = np.empty(n, dtype=np.int64)
+    _lu_factor(S, piv)
+    return S, piv, Mp, Q, Bc, Dc
+
+
+@nb.njit(cache=True)
+def tustin_matrices(lu, piv, Mp, Q, Bc, Dc, h):
+    """Explicit (A_d, B_d, C_d, D_d) from the S form (for the partial-load tracking state and the tests)."""
+    n = Mp.shape[0]
+    Sinv = np.zeros((n, n))
+    col = np.empty(n)
+    for j in range(n):
+        for i in range(n):
+            col[i] = 0.0
+        col[j] = 1.0
+        _lu_solve(lu, piv, col)
+        for i in range(n):
+            Sinv[i, j] = col[i]
+    MS = Mp @ Sinv
+    Ad = 2.0 * MS - np.eye(n)
+    Bd = h * (MS @ Bc)
+    Cd = Q @ Sinv
+    Dd = Dc + 0.5 * h * (Cd @ Bc)
+    return Ad, Bd, Cd, Dd
+
+
+@nb.njit(cache=True)
+def _tustin_update(lu, piv, Mp, Q, Bc, Dc, h, xc, ys):
+    """One Tustin sample in the S form: (z, u_s, x_c+) with z = S^-1 (x_c + (h/2) B_c y_s)."""
+    n = xc.shape[0]
+    ny = ys.shape[0]
+    z = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(ny):
+            acc += Bc[i, j] * ys[j]
+        z[i] = xc[i] + (0.5 * h) * acc
+    _lu_solve(lu, piv, z)
+    us = 0.0
+    for i in range(n):
+        us += Q[0, i] * z[i]
+    for j in range(ny):
+        us += Dc[0, j] * ys[j]
+    xn = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += Mp[i, j] * z[j]
+        xn[i] = 2.0 * acc - xc[i]
+    return z, us, xn
+
+
 @nb.njit(cache=True)
 def lpv_step(t, y, state, params, u):
     """Kernel step of the LPV controller; layouts in the module docstring."""
@@ -262,9 +477,14 @@ def lpv_step(t, y, state, params, u):
     state[n + S_THETA_F] = f
     t0 = (v - params[H_V_CENTRE]) / params[H_V_HALF]
     t1 = (f - params[H_F_CENTRE]) / params[H_F_HALF]
-    # 2. controller at theta, discretised
-    Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
-    Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, int(params[H_DISCRETIZATION]))
+    # 2. controller at theta, discretised: Tustin in the S form (one solve per sample, issue 17),
+    # ZOH from the explicit (24)
+    tustin = int(params[H_DISCRETIZATION]) == 0 and params[H_EXPLICIT] < 0.5
+    if tustin:
+        lu, piv, Mp, Q, Bc, Dc = tustin_at(params, t0, t1, h)
+    else:
+        Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
+        Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, int(params[H_DISCRETIZATION]))
     # 3. deviations from the trajectory point at the offset wind v_off: v itself (tau = 0),
     # a first-order low-pass of v (tau > 0), or frozen at the initial wind (tau < 0)
     tau = params[H_TAU_OFFSET]
@@ -278,7 +498,11 @@ def lpv_step(t, y, state, params, u):
     ys[1] = (y[Y_OMEGA_R] - params[H_OMEGA_R_NOM]) / params[H_T_Y + 1]
     ys[2] = ((y[Y_BETA1] + y[Y_BETA2] + y[Y_BETA3]) / 3.0 - b_op) / params[H_T_Y + 2]
     xc = state[:n].copy()
-    us = (Cd @ xc)[0] + (Dd @ ys)[0]
+    if tustin:  # z = S^-1 (x + (h/2) B_c y): u = Q z + D_c y, x+ = 2 M' z - x (loops: no BLAS call per sample)
+        z, us, xn = _tustin_update(lu, piv, Mp, Q, Bc, Dc, h, xc, ys)
+    else:
+        us = (Cd @ xc)[0] + (Dd @ ys)[0]
+        xn = Ad @ xc + Bd @ ys
     # 4. output; anti-windup by conditional update: the controller state is held while the
     # reference is clipped at a pitch limit and the update would push further into it
     br = b_op + params[H_T_U] * us
@@ -294,13 +518,23 @@ def lpv_step(t, y, state, params, u):
     else:
         state[ip] = 0.0
     if state[ip] > 0.5:
+        if tustin:
+            Ad, Bd, Cd, Dd = tustin_matrices(lu, piv, Mp, Q, Bc, Dc, h)
         state[:n] = _tracking_state(Ad, Bd, Cd, Dd, ys, (params[H_BETA_MIN] - b_op) / params[H_T_U])
     elif clipped == br:
-        state[:n] = Ad @ xc + Bd @ ys
+        state[:n] = xn
     else:
-        xn = Ad @ xc + Bd @ ys
-        un = (Cd @ xn)[0]
-        if (br > clipped and un < (Cd @ xc)[0]) or (br < clipped and un > (Cd @ xc)[0]):
+        if tustin:  # C_d v = Q S^-1 v
+            wn_ = xn.copy()
+            _lu_solve(lu, piv, wn_)
+            wc_ = xc.copy()
+            _lu_solve(lu, piv, wc_)
+            un = (Q @ wn_)[0]
+            uc = (Q @ wc_)[0]
+        else:
+            un = (Cd @ xn)[0]
+            uc = (Cd @ xc)[0]
+        if (br > clipped and un < uc) or (br < clipped and un > uc):
             state[:n] = xn  # moves back toward the admissible range
     br = clipped
     state[n + S_BETA_REF] = br
@@ -310,7 +544,7 @@ def lpv_step(t, y, state, params, u):
     u[U_T_G] = params[H_T_G]
 
 
-def _pack(ctrl) -> tuple[np.ndarray, int]:
+def _pack(ctrl) -> tuple[np.ndarray, int, list[np.ndarray]]:
     sol = ctrl.solution
     pl = ctrl.plant
     n = pl.n
@@ -329,7 +563,7 @@ def _pack(ctrl) -> tuple[np.ndarray, int]:
         for k in ("Ah", "Bh", "Ch", "Dh"):
             blocks += [sol[k + "0"], sol[k][0], sol[k][1]]
         blocks += [pl.A0, pl.A_theta[0], np.zeros_like(pl.A0), pl.B2, pl.C2]
-        return np.concatenate([np.ascontiguousarray(b, dtype=float).ravel() for b in blocks]), n
+        return np.concatenate([np.ascontiguousarray(b, dtype=float).ravel() for b in blocks]), n, blocks
     if pl.n_theta != 2 or pl.ny != _NY or pl.nu != 1:
         raise ValueError("the run-time supports the AFTC layout: two measured parameters, 3 measurements, 1 input")
     if np.any(sol["X"]):
@@ -341,7 +575,7 @@ def _pack(ctrl) -> tuple[np.ndarray, int]:
     for k in ("Ah", "Bh", "Ch", "Dh"):
         blocks += [sol[k + "0"], sol[k][0], sol[k][1]]
     blocks += [pl.A0, pl.A_theta[0], pl.A_theta[1], pl.B2, pl.C2]
-    return np.concatenate([np.ascontiguousarray(b, dtype=float).ravel() for b in blocks]), n
+    return np.concatenate([np.ascontiguousarray(b, dtype=float).ravel() for b in blocks]), n, blocks
 
 
 def lpv_params(
@@ -355,13 +589,19 @@ def lpv_params(
     fault_params: np.ndarray | None = None,
     diagnosis_params: np.ndarray | None = None,
     offset_time_constant: float = 0.0,
+    explicit_realization: bool = False,
 ) -> tuple[np.ndarray, int]:
     """Pack a :class:`wtftc.lpv.controller.LoadedController` for :func:`lpv_step`; returns (params, n).
 
     ``beta_limits`` is the pitch range (beta_min, beta_max) [rad] (``turbine.pitch``); the
     layout is the ``H_*`` header, then the blocks (module docstring).
     """
-    mats, n = _pack(ctrl)
+    mats, n, b = _pack(ctrl)
+    X, Y, Ah, Bh, Ch, Dh, A = b[0], b[1:4], b[4:7], b[7:10], b[10:13], b[13:16], b[16:19]
+    tc = tustin_coefficients(X, Y, Ah, Bh, Ch, Dh, A, b[19], b[20])
+    # M' (3 blocks), P (6), Q (6), B_c (3), D_c (3): the affine ones without their zero quadratic terms
+    tus = np.concatenate([np.ascontiguousarray(c, dtype=float).ravel()
+                          for blk, k in zip(tc, (3, N_MONO, N_MONO, 3, 3), strict=True) for c in blk[:k]])
     tr = ctrl.trajectory
     (vlo, vhi), (flo, fhi) = ctrl.parameters[0].range, ctrl.parameters[1].range
     Ty, Tu = ctrl.scaling["T_y"], ctrl.scaling["T_u"]
@@ -384,10 +624,13 @@ def lpv_params(
     off_w = off_m + mats.size
     off_f = off_w + wp.size
     off_d = off_f + fp.size
+    off_t = off_d + dp.size
     h[H_WIND_PARAMS], h[H_WIND_PARAMS_LEN] = off_w, wp.size
     h[H_FAULT_PARAMS], h[H_FAULT_PARAMS_LEN] = off_f, fp.size
     h[H_DIAG_PARAMS], h[H_DIAG_PARAMS_LEN] = off_d, dp.size
     h[H_MATRICES] = off_m
     h[H_V_LO], h[H_V_HI], h[H_F_LO], h[H_F_HI] = vlo, vhi, flo, fhi
     h[H_TAU_OFFSET] = offset_time_constant
-    return np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp, dp]).astype(np.float64), n
+    h[H_TUSTIN] = off_t
+    h[H_EXPLICIT] = float(explicit_realization)
+    return np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp, dp, tus]).astype(np.float64), n
