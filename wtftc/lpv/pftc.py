@@ -1015,13 +1015,17 @@ def bracket_gamma_f(
        are within ``tol`` (relative) or after ``max_points`` midpoints.
 
     Each design is :func:`synthesize_pftc` with ``passive`` at that gamma_f
-    (its ``method``, its retries), without the conditioning re-solve, which
-    does not change the verdict, plus the relaxation at that gamma_f (the lower
-    bound of the verdict) when ``passive.step1`` does not already solve it.
+    (its ``method``, its retries, and the settings' conditioning re-solve,
+    whose status is then the final one: it often turns an ``optimal_inaccurate``
+    step 2 into an ``optimal`` design at 1.03 times its gamma_n), plus the
+    relaxation at that gamma_f (the lower bound of the verdict) when
+    ``passive.step1`` does not already solve it. A point below the robust
+    relaxation's optimum that is not certified is ``infeasible`` by that bound
+    (a certified one there would contradict it, and shows as ``certified``).
     ``progress(point)`` is called after each.
     """
     t0 = time.perf_counter()
-    tight = settings.model_copy(update={"conditioning_resolve": False})
+    tight = settings.model_copy(update={"conditioning_resolve": False})  # for the relaxations (bounds)
     d_n, d_f = _nominal_fault_vertices(plant, delta_nominal)
     robust = passive.model_copy(update={"robust": True})
     rob = pick(with_retries(lambda s: solve_relaxation(plant, structure, s, gamma=_gamma_rule(d_n, d_f, robust)),
@@ -1030,13 +1034,16 @@ def bracket_gamma_f(
 
     def evaluate(g: float) -> BracketPoint:
         p = passive.model_copy(update={"gamma_f": float(g), "robust": False})
-        res = synthesize_pftc(plant, structure, tight, p, delta_nominal=d_n)
+        res = synthesize_pftc(plant, structure, settings, p, delta_nominal=d_n)
         if p.step1 != "relaxation":  # the lower bound at this gamma_f, for the verdict
             rel = with_retries(lambda s: solve_relaxation(plant, structure, s, gamma=_gamma_rule(d_n, d_f, p)),
                                tight, p.retry)
             res.steps[:0] = rel
             res.gamma_lower_relaxation = pick(rel).gamma if pick(rel).status == cp.OPTIMAL else float("nan")
-        pt = BracketPoint(float(g), verdict(res, g), res.gamma_n, res.status, res.gamma_lower_relaxation,
+        v = verdict(res, g)
+        if v != "certified" and rob.status == cp.OPTIMAL and g < rob.gamma:
+            v = "infeasible"  # by the robust relaxation's bound (docstring)
+        pt = BracketPoint(float(g), v, res.gamma_n, res.status, res.gamma_lower_relaxation,
                           [(s.kind, s.status, s.gamma) for s in res.steps], res.wall_time, p.method)
         points.append(pt)
         if progress is not None:
