@@ -20,7 +20,7 @@ from _doctest_help import run_doctests
 from _simhelp import RESULTS_ROOT
 
 import wtftc
-from wtftc.cache import cache_key
+from wtftc.cache import built_for, cache_key
 from wtftc.config import default_turbine, load_controller
 from wtftc.lpv.design import design_controller
 from wtftc.lpv.store import write_controller
@@ -38,7 +38,7 @@ def root(tmp_path_factory):
     key = cache_key(cfg, tb)
     path = d / "results" / "controllers" / "aftc.h5"
     (path.parent / "cache").mkdir(parents=True)
-    write_controller(path, design, key=key)
+    write_controller(path, design, key=key, built_for=built_for(cfg, tb))
     shutil.copy(path, path.parent / "cache" / f"{key}.h5")
     return d
 

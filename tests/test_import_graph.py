@@ -20,15 +20,8 @@ PKG = Path(wtftc.__file__).parent
 
 #: Module edges that still point up, each with its reason; the package test leaves exactly these
 #: out, and :func:`test_the_known_upward_edges_still_exist` fails once one is gone (then delete it
-#: here). ``lpv/verify.py`` is being changed for issue 12, so its body was not edited in issue 13.
-KNOWN_UPWARD = {
-    ("wtftc.lpv.verify", "wtftc.config"): (
-        "runtime_sampling falls back on the controller config by name (runtime.discretization) and the "
-        "default study's turbine (sample time) when neither the caller nor the file gives them; the fix "
-        "is for the callers (wtftc.commands.verify_lines, wtftc.cache.ensure_controller's verify_fn) to "
-        "pass sample_time and discretization, and runtime_sampling to raise when both are missing"
-    ),
-}
+#: here).
+KNOWN_UPWARD: dict = {}  # none: the run-time sampling is stored in the controller file (issue 13)
 
 
 def _modules(root: Path = PKG) -> dict[str, Path]:

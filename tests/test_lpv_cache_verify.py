@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import wtftc
-from wtftc.cache import cache_key, ensure_controller
+from wtftc.cache import built_for, cache_key, ensure_controller
 from wtftc.config import default_turbine
 from wtftc.config import load_controller as load_cfg
 from wtftc.lpv import store
@@ -30,7 +30,7 @@ def synthesized(tmp_path_factory):
     cfg = load_cfg("aftc")
     design = design_controller(cfg, tb, load_surface(tb.aerodynamics))
     path = tmp_path_factory.mktemp("ctrl") / "aftc.h5"
-    write_controller(path, design, key=cache_key(cfg, tb))
+    write_controller(path, design, key=cache_key(cfg, tb), built_for=built_for(cfg, tb))
     return cfg, tb, design, path
 
 
@@ -113,7 +113,7 @@ def test_ensure_controller_reuses_a_valid_entry_and_rebuilds_a_corrupt_one(synth
     shutil.copy(path, cdir / f"{key}.h5")
     calls = []
 
-    def fake_design(cfg_, tb_, surf_):
+    def fake_design(cfg_, tb_, surf_, **_kw):
         calls.append(1)
         return design
 

@@ -18,7 +18,7 @@ import h5py
 import numpy as np
 import pytest
 
-from wtftc.cache import cache_key
+from wtftc.cache import built_for, cache_key
 from wtftc.config import default_turbine
 from wtftc.config import load_controller as load_cfg
 from wtftc.lpv import store
@@ -63,7 +63,7 @@ def pftc_file(tmp_path_factory):
              "pftc": json.dumps(res.summary(), default=str)}
     design = Design("pftc", "passive", dataclasses.replace(model, plant=plant), result, attrs)
     path = tmp_path_factory.mktemp("pftc") / "small_pftc.h5"
-    write_controller(path, design, key=cache_key(cfg, tb))
+    write_controller(path, design, key=cache_key(cfg, tb), built_for=built_for(cfg, tb))
     return path, res
 
 

@@ -127,12 +127,16 @@ def stable_path(name: str, root: Path, turbine=None) -> Path:
     return Path(root) / "results" / "controllers" / file
 
 
-def _built_for(cfg, turbine) -> dict:
+def built_for(cfg, turbine) -> dict:
+    """What a controller file was built for (attrs): the turbine, the config, and the run-time sampling."""
     return {
         "turbine_name": str(getattr(turbine, "name", "")),
         "turbine_tag": turbine_tag(turbine),
         "turbine_sha256": _sha_json(turbine.model_dump(mode="json")),
         "controller_config_sha256": _sha_json(cfg.model_dump(mode="json")),
+        # the run-time sampling the implementability checks use (wtftc.lpv.verify.runtime_sampling)
+        "sample_time": float(turbine.measurement.sample_time),
+        "discretization": str(cfg.runtime.discretization),
     }
 
 
@@ -143,7 +147,7 @@ def _why_stale(path: Path, cfg, turbine, key: str) -> str:
             a = dict(f.attrs)
     except Exception:  # noqa: BLE001
         return "the stable file is unreadable"
-    want = _built_for(cfg, turbine)
+    want = built_for(cfg, turbine)
     parts = []
     if a.get("turbine_sha256") is not None and a.get("turbine_sha256") != want["turbine_sha256"]:
         parts.append(f"it was built for turbine '{a.get('turbine_tag')}'")
@@ -221,13 +225,13 @@ def ensure_controller(cfg, turbine, *, root: Path, force: bool = False, verify_f
             note(f"synthesising {cfg.name} for turbine '{turbine_tag(turbine)}': no cache entry for this "
                  f"config, turbine and code version (key {key})")
         design = lpv_design.design_controller(cfg, turbine, load_surface(turbine.aerodynamics), progress=progress)
-        built_for = _built_for(cfg, turbine)
+        made_for = built_for(cfg, turbine)
         report = None
         if verify_fn is not None:
             fd, tmp = tempfile.mkstemp(prefix=".verify.", suffix=".h5", dir=cdir)
             os.close(fd)
             try:
-                write_controller(Path(tmp), design, key=key, built_for=built_for)
+                write_controller(Path(tmp), design, key=key, built_for=made_for)
                 report = verify_fn(Path(tmp))
             finally:
                 Path(tmp).unlink(missing_ok=True)
@@ -242,6 +246,6 @@ def ensure_controller(cfg, turbine, *, root: Path, force: bool = False, verify_f
                     f"({', '.join(c['check'] for c in failed) or 'see the report'}); solver status "
                     f"'{design.result.status}'{hint}; nothing was cached"
                 )
-        write_controller(entry, design, key=key, verification=report, built_for=built_for)
+        write_controller(entry, design, key=key, verification=report, built_for=made_for)
         atomic_copy(entry, out)
         return EnsureResult(out, entry, key, True, notes, report)

@@ -465,13 +465,13 @@ def verify(
     grid: Annotated[int, typer.Option(help="Grid points per parameter, vertices included.", min=2, max=200)] = 15,
     sample_time: Annotated[
         float | None,
-        typer.Option(help="Run-time sample time h [s] for the pole checks (default: the file's, else the "
-                          "default study's turbine, 0.01 s).", min=1e-6, max=10.0),
+        typer.Option(help="Run-time sample time h [s] for the pole checks (default: the file's, stored by "
+                          "wtftc synthesize from the turbine).", min=1e-6, max=10.0),
     ] = None,
     discretization: Annotated[
         Discretization | None,
-        typer.Option(help="Run-time discretisation for the pole checks (default: the file's, else the "
-                          "controller config's runtime.discretization)."),
+        typer.Option(help="Run-time discretisation for the pole checks (default: the file's, stored by "
+                          "wtftc synthesize from the config's runtime.discretization)."),
     ] = None,
     tightness: Annotated[bool, typer.Option(help="Re-solve for tightness (gamma_opt*(1 - 1e-3) infeasible).")] = True,
 ) -> None:

@@ -572,9 +572,10 @@ def runtime_sampling(ctrl, sample_time: float | None = None, discretization: str
                      ) -> tuple[float, str, str]:
     """(h [s], method, where they come from) for the implementability checks.
 
-    Order: the arguments; the file's attrs ``sample_time`` [s] / ``discretization``;
-    the controller config named like the file (``runtime.discretization``) and the
-    default study's turbine (``measurement.sample_time``).
+    Order: the arguments; the file's attrs ``sample_time`` [s] / ``discretization``
+    (written by :func:`wtftc.cache.ensure_controller` from the turbine's
+    ``measurement.sample_rate_hz`` and the config's ``runtime.discretization``).
+    A file without them needs both arguments (a ConfigError says so).
     """
     src_h = src_m = "argument"
     h, method = sample_time, discretization
@@ -582,21 +583,13 @@ def runtime_sampling(ctrl, sample_time: float | None = None, discretization: str
         h, src_h = float(ctrl.attrs["sample_time"]), "file attr sample_time"
     if method is None and "discretization" in ctrl.attrs:
         method, src_m = str(ctrl.attrs["discretization"]), "file attr discretization"
-    if method is None:
-        from wtftc.config import load_controller as load_config
+    if method is None or h is None:
         from wtftc.errors import ConfigError
 
-        try:
-            method = str(load_config(ctrl.name).runtime.discretization)
-        except ConfigError as exc:
-            raise ConfigError([*exc.problems, f"verify: the file stores no discretization and no controller "
-                               f"config '{ctrl.name}' gives one: pass --discretization tustin|zoh"]) from None
-        src_m = f"config '{ctrl.name}' runtime.discretization"
-    if h is None:
-        from wtftc.config import default_turbine
-
-        h = float(default_turbine().measurement.sample_time)
-        src_h = "turbine measurement.sample_rate_hz (default study)"
+        missing = [k for k, v in (("--sample-time", h), ("--discretization tustin|zoh", method)) if v is None]
+        raise ConfigError([f"verify: the file '{ctrl.name}' stores no run-time "
+                           f"{' and no '.join(m.split()[0].lstrip('-').replace('-', ' ') for m in missing)}: "
+                           f"pass {' and '.join(missing)}"])
     if method not in ("tustin", "zoh"):
         raise ValueError(f"discretization must be 'tustin' or 'zoh' (got {method!r})")
     if not h > 0:
