@@ -5,13 +5,13 @@
 name: pftc
 type: lpv
 fault_tolerance: passive
-weights:                           # paper Fig. 4, (25)-(27); values: design NOTES 3-4
+weights:                           # paper Fig. 4, (25)-(27); values: docs/design-notes.md 3-4
   k_S: 1.0                         # W_S = k_S/(s + eps_S) [-]; LPV engineer: crossover ~2.5 rad/s, PM 56 deg, GM 12 dB (docs/lpv.md)
   eps_S: 0.01                      # [rad/s]
   k_M: 0.2                         # W_M gain [1/deg] on beta_ref; LPV engineer (docs/lpv.md)
   omega_3p: null                   # [rad/s]; null = 3 * omega_r,nom
   disturbance_gain_m_s: 1.0        # W_D gain [m/s]
-  noise_omega_g: 0.016             # [rad/s]; the sensor std (paper II-E), NOTES 3
+  noise_omega_g: 0.016             # [rad/s]; the sensor std (paper II-E), docs/design-notes.md 3
   noise_omega_r: 0.025             # [rad/s]
   noise_beta_deg: 0.2              # [deg]
 scheduling:                        # paper Sec. III-A
@@ -28,7 +28,7 @@ solver:
                                     # pi/(2*0.01 s) = 157 rad/s, so the controller can run at 100 Hz (docs/lpv.md)
   conditioning_resolve: true        # then re-solve at gamma = 1.03*gamma_opt for a well-conditioned I - X*Y
   conditioning_slack: 0.03          # [-] the gamma back-off of that re-solve
-scaling:                           # per-unit state scaling, design NOTES 4
+scaling:                           # per-unit state scaling, docs/design-notes.md 4
   omega_r: 0.01                    # [rad/s]
   omega_g: 1.0                     # [rad/s]
   theta_delta: 4.0e-5              # [rad]

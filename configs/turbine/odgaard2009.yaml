@@ -1,6 +1,6 @@
 # The paper's turbine with the public benchmark's drive-train friction and
 # efficiency (Odgaard, Stoustrup & Kinnaert 2009, benchmark code). These
-# values shift the steady state a lot (design NOTES section 1).
+# values shift the steady state a lot (docs/design-notes.md section 1).
 name: odgaard2009
 preset: sloth2010
 drive_train:

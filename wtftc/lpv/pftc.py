@@ -253,7 +253,7 @@ def _nominal_fault_vertices(plant: AffinePlant, delta_nominal: float | None) -> 
     if delta_nominal is None:
         if abs(lo) == abs(hi):
             raise ValueError(f"delta_nominal is needed: the ends of delta_box {plant.delta_box[0]} are symmetric")
-        delta_nominal = lo if abs(lo) < abs(hi) else hi  # the end nearer Delta = 0 (NOTES 5)
+        delta_nominal = lo if abs(lo) < abs(hi) else hi  # the end nearer Delta = 0 (docs/design-notes.md, section 5)
     if not (np.isclose(delta_nominal, lo) or np.isclose(delta_nominal, hi)):
         raise ValueError(f"delta_nominal must be one end of delta_box {plant.delta_box[0]} (got {delta_nominal!r})")
     d_n = lo if np.isclose(delta_nominal, lo) else hi
@@ -763,7 +763,7 @@ def synthesize_pftc(
         gamma_f, initialisation, refinement, robust, centring.
     delta_nominal : float, optional
         The fault-free end of ``plant.delta_box`` (default: the end nearer 0;
-        NOTES 5 puts the fault-free plant at Delta = 0).
+        docs/design-notes.md section 5 puts the fault-free plant at Delta = 0).
     progress : callable, optional
         ``progress(step)`` with each :class:`PFTCStep` as it is solved (the CLI
         shows it; the library never prints).

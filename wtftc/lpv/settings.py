@@ -58,14 +58,14 @@ class LPVWeights(Frozen):
         "(y = omega_g, omega_r, beta; docs/lpv.md), so this weight never reached the model; delete the line",
     }
 
-    k_S: float = Field(0.1, gt=0, description="W_S = k_S/(s + eps_S) gain [-] on omega_g,e; NOTES 3 trial value")
-    eps_S: float = Field(0.01, gt=0, le=1.0, description="W_S pole eps_S [rad/s] (replaces the paper's integrator); NOTES 3")
-    k_M: float = Field(0.5, gt=0, description="W_M = k_M s/(s/(10 omega_3p)+1) gain [-] on beta_ref; NOTES 3 trial value")
+    k_S: float = Field(0.1, gt=0, description="W_S = k_S/(s + eps_S) gain [-] on omega_g,e; docs/design-notes.md section 3 trial value")
+    eps_S: float = Field(0.01, gt=0, le=1.0, description="W_S pole eps_S [rad/s] (replaces the paper's integrator); docs/design-notes.md section 3")
+    k_M: float = Field(0.5, gt=0, description="W_M = k_M s/(s/(10 omega_3p)+1) gain [-] on beta_ref; docs/design-notes.md section 3 trial value")
     omega_3p: float | None = Field(
         None, gt=0, description="3P frequency omega_3P [rad/s]; None: 3 * omega_r,nom from the turbine (paper (26))"
     )
-    disturbance_gain_m_s: float = Field(1.0, gt=0, description="W_D static gain [m/s] on the wind disturbance; NOTES 4 trial")
-    noise_omega_g: float = Field(0.5, gt=0, description="W_N on measured omega_g [rad/s]; NOTES 4 trial value")
+    disturbance_gain_m_s: float = Field(1.0, gt=0, description="W_D static gain [m/s] on the wind disturbance; docs/design-notes.md section 4 trial")
+    noise_omega_g: float = Field(0.5, gt=0, description="W_N on measured omega_g [rad/s]; docs/design-notes.md section 4 trial value")
     noise_omega_r: float = Field(0.025, gt=0, description="W_N on measured omega_r [rad/s]; our choice: sensor std, paper II-E")
     noise_beta_deg: float = Field(0.2, gt=0, description="W_N on measured pitch [deg]; our choice: sensor std, paper II-E")
 
@@ -74,7 +74,7 @@ class LPVScheduling(Frozen):
     """Scheduling-parameter box and rate box, paper Sec. III-A."""
 
     wind_range_m_s: Pair = Field((18.0, 25.0), description="theta_op = v range [m/s], paper IV (full load)")
-    wind_rate_m_s2: Pair = Field((-2.0, 2.0), description="dv/dt bounds [m/s^2]; NOTES 2")
+    wind_rate_m_s2: Pair = Field((-2.0, 2.0), description="dv/dt bounds [m/s^2]; docs/design-notes.md section 2")
     fault_range: Pair = Field(
         (5.73**2, 11.11**2), description="theta_f = omega_n^2 range [rad^2/s^2], paper II-F (omega_n,ha^2, omega_n,0^2)"
     )
@@ -116,13 +116,13 @@ class LPVSolver(Frozen):
 
     SCS is not offered: it returned gamma below the optimum with the LMIs
     violated in trials, so it is not fit for certificates. For Clarabel,
-    ``equilibrate_enable=False`` is the default (NOTES 4: the default
+    ``equilibrate_enable=False`` is the default (docs/design-notes.md section 4: the default
     equilibration fails on this plant); ``options`` may override it.
     """
 
     name: Literal["clarabel", "cvxopt"] = Field("clarabel", description="cvxpy solver")
     options: dict[str, Any] = Field(default_factory=dict, description="passed to the solver as keyword arguments")
-    norm_bound: float = Field(1e6, gt=0, description="R in X <= R*I, Y <= R*I [-] (scaled); NOTES 4")
+    norm_bound: float = Field(1e6, gt=0, description="R in X <= R*I, Y <= R*I [-] (scaled); docs/design-notes.md section 4")
     margin: float = Field(
         1e-6, ge=0, le=1.0,
         description="m in the strict LMIs (19a) <= -m*I, (19b) >= m*I [-] (scaled); our choice",
@@ -160,7 +160,7 @@ class LPVSolver(Frozen):
 
 
 class LPVScaling(Frozen):
-    """Per-unit state scaling before synthesis (typical deviations), NOTES 4."""
+    """Per-unit state scaling before synthesis (typical deviations), docs/design-notes.md section 4."""
 
     omega_r: float = Field(0.01, gt=0, description="rotor speed scale [rad/s]")
     omega_g: float = Field(1.0, gt=0, description="generator speed scale [rad/s]")

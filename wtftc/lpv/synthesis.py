@@ -887,7 +887,7 @@ class SynthesisResult:
     @property
     def ok(self) -> bool:
         """True for a solution the solver called optimal (optimal_inaccurate needs verify)."""
-        return self.status == "optimal"
+        return self.status == cp.OPTIMAL
 
     @property
     def has_solution(self) -> bool:
@@ -947,7 +947,7 @@ def synthesize(
                           linearisation=linearisation)
     info = solve_problem(built, settings)
     solves = [info]
-    has = info.status in ("optimal", "optimal_inaccurate")
+    has = info.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
     if not has:
         return SynthesisResult(
             structure, settings, info.status, float("nan"), float("nan"), None, solves, built.lmi_sizes,
@@ -996,7 +996,7 @@ def recondition(
     )
     info = solve_problem(built, settings)
     out = dataclasses.replace(result, solves=[*result.solves, info])
-    if info.status in ("optimal", "optimal_inaccurate"):
+    if info.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         vals = _values(built.variables, plant)
         c = cond_I_minus_XY(vals, plant)
         if c < result.cond_IXY:
