@@ -563,6 +563,8 @@ def plot_bracket(bracket, *, out: Path, title: str = "", iterations=None) -> lis
         pts = bracket.points
         gf = np.array([p.gamma_f for p in pts])
         top = max(gf.max(), np.nanmax([p.gamma_n for p in pts] + [1.0])) * 1.1
+        a.text(0.98, 0.02, "on the axis: no gamma_n and no bound", transform=a.transAxes, ha="right",
+               va="bottom", fontsize="x-small", color="0.4")
         if np.isfinite(bracket.robust_lower):
             a.axvspan(0, bracket.robust_lower, color="tab:red", alpha=0.12, lw=0,
                       label=f"proven infeasible (< {bracket.robust_lower:.3g})")
@@ -571,7 +573,9 @@ def plot_bracket(bracket, *, out: Path, title: str = "", iterations=None) -> lis
             sel = [p for p in pts if p.verdict == v]
             if not sel:
                 continue
-            y = [p.gamma_n if np.isfinite(p.gamma_n) else p.gamma_lower for p in sel]
+            # no gamma_n and no bound (e.g. step 2 proven infeasible): drawn on the axis
+            y = [p.gamma_n if np.isfinite(p.gamma_n) else p.gamma_lower if np.isfinite(p.gamma_lower)
+                 else 0.02 * top for p in sel]
             a.plot([p.gamma_f for p in sel], y, ls="none", ms=5, label=v, **st)
         a.set_xlim(0, top)
         a.set_ylim(0, top)
