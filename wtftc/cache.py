@@ -98,10 +98,15 @@ def _surface_digest(turbine) -> str:
     A ``cp_model`` path is hashed by content, so an edited file, or a relative
     path that resolves to another file from another folder, is another key.
     """
+    from wtftc.turbine.aero import SurfaceError, resolve_cp_model
+
     model = turbine.aerodynamics.cp_model
     if model == "wtftc":
         return model
-    path = Path(model).expanduser()
+    try:
+        path = Path(resolve_cp_model(model))  # package:<file> is its shipped file's content
+    except SurfaceError:
+        return f"unknown:{model}"
     try:
         return hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError:

@@ -430,12 +430,22 @@ def synthesize(
                           "every LPV controller config on the search path."),
     ] = "all",
     force: Annotated[bool, typer.Option(help="Re-solve even if a cached controller matches.")] = False,
+    turbine: Annotated[
+        str | None,
+        typer.Option(help="Turbine name or YAML path (default: the table1 study's, sloth2010); another turbine's "
+                          "controllers go to results/controllers/NAME@TURBINE.h5."),
+    ] = None,
 ) -> None:
     """Synthesise the LPV controllers (LMIs) into results/controllers/."""
     from wtftc.lpv.cli_support import synthesis_names, synthesize_targets
 
     names = synthesis_names(controller)
-    lines = synthesize_targets(names, force=force)
+    tb = None
+    if turbine is not None:
+        from wtftc.config import load_turbine
+
+        tb = load_turbine(turbine)
+    lines = synthesize_targets(names, force=force, turbine=tb)
     label = f"synthesize: loading the configs ({len(names)} controller(s))"
     while True:
         # the library yields a line per step and never prints; the wait for the next line

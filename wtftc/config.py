@@ -68,6 +68,7 @@ __all__ = [
     "LPVRuntime",
     "LPVPassive",
     "LPVControllerConfig",
+    "RoscoControllerConfig",
     "ControllerConfig",
     "CaseRef",
     "StudySpec",
@@ -232,10 +233,36 @@ class LPVControllerConfig(Frozen):
         return self
 
 
-ControllerConfig = Annotated[ReferenceControllerConfig | LPVControllerConfig, Field(discriminator="type")]
+class RoscoControllerConfig(Frozen):
+    """NREL's ROSCO: its compiled ``libdiscon.so`` called through the Bladed avrSWAP interface (issue 18).
+
+    Needs the rosco wheel without its dependencies: ``pip install --no-deps
+    rosco==2.10.6``. See :mod:`wtftc.control.rosco` and ``docs/nrel5mw.md``.
+    """
+
+    name: str = Field("rosco", description="label in results")
+    type: Literal["rosco"] = "rosco"
+    discon_in: str | None = Field(
+        None, description="ROSCO parameter file (DISCON.IN) path; null: the rosco wheel's "
+        "Examples/Test_Cases/NREL-5MW/DISCON.IN. Its PerfFileName is resolved against the file's folder, as ROSCO does",
+    )
+    library: str | None = Field(
+        None, description="compiled controller (libdiscon.so) path; null: rosco/lib/libdiscon.so of the installed "
+        "rosco wheel",
+    )
+    logging_level: int | None = Field(
+        0, ge=0, le=3, description="overrides the DISCON.IN's LoggingLevel (0: no ROSCO .dbg files; any debug files go "
+        "to the run's temporary folder and are deleted with it); null: the file's value",
+    )
+
+
+ControllerConfig = Annotated[
+    ReferenceControllerConfig | LPVControllerConfig | RoscoControllerConfig, Field(discriminator="type")
+]
 _CONTROLLER_TYPES: dict[str, type[BaseModel]] = {
     "reference": ReferenceControllerConfig,
     "lpv": LPVControllerConfig,
+    "rosco": RoscoControllerConfig,
 }
 
 
@@ -793,6 +820,8 @@ def _controller_checks(c: Any, data: Any, prefix: tuple[Any, ...], fb: str) -> l
         w, k = at("schedule_reference_wind_m_s")
         if (msg := _check_wind(c.schedule_reference_wind_m_s, w, k)) is not None:
             out.append(msg)
+        return out
+    if isinstance(c, RoscoControllerConfig):  # the files are checked when the controller is built
         return out
     sch = c.scheduling
     for i, v in enumerate(sch.wind_range_m_s):

@@ -61,7 +61,9 @@ class Aerodynamics(Frozen):
         "wtftc",
         description=(
             "Cp/Ct surface: 'wtftc' (the project's smooth surface fitted to the benchmark "
-            "table) or a path to a Cp_Ct_Cq text file (pitch vector, TSR vector, Cp, Ct, Cq)"
+            "table), 'package:<file>' (a Cp_Ct_Cq file shipped in wtftc/data, e.g. "
+            "package:Cp_Ct_Cq.NREL5MW.txt from ROSCO 2.10.6) or a path to a Cp_Ct_Cq text file "
+            "(pitch vector, TSR vector, Cp, Ct, Cq)"
         ),
     )
 

@@ -12,7 +12,9 @@ Dispatch is on ``cfg.type`` through :data:`BUILDERS`:
 - ``"reference"``: the benchmark's PI (:mod:`wtftc.control.pi`), optionally
   gain-scheduled;
 - ``"lpv"``: the AFTC / PFTC; :func:`_build_lpv` is the hook the LPV work
-  fills (it loads ``results/controllers/<name>.h5``).
+  fills (it loads ``results/controllers/<name>.h5``);
+- ``"rosco"``: NREL's ROSCO, its compiled library in the loop
+  (:mod:`wtftc.control.rosco`, issue 18); it keeps its own torque law.
 """
 
 from __future__ import annotations
@@ -78,11 +80,21 @@ def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario) -> ControllerSpec
     return build_lpv_controller(cfg, turbine, scenario)
 
 
+def _build_rosco(cfg: Any, turbine: Turbine, scenario: Scenario) -> ControllerSpec:
+    """ROSCO's compiled controller through the Bladed interface (issue 18, :mod:`wtftc.control.rosco`)."""
+    from wtftc.control.rosco import build_rosco_controller
+
+    return build_rosco_controller(cfg, turbine, scenario)
+
+
 #: Builders by ``cfg.type``.
 BUILDERS: dict[str, Callable[[Any, Turbine, Scenario], ControllerSpec]] = {
     "reference": _build_reference,
     "lpv": _build_lpv,
+    "rosco": _build_rosco,
 }
+#: Types that run their own generator-torque law (the turbine's is not applied).
+OWN_TORQUE_LAW = frozenset({"rosco"})
 
 
 def build_controller(cfg: Any, turbine: Turbine, scenario: Scenario) -> ControllerSpec:
@@ -109,6 +121,8 @@ def build_controller(cfg: Any, turbine: Turbine, scenario: Scenario) -> Controll
              f"'{kind}' (expected one of {', '.join(sorted(BUILDERS))})"]
         ) from None
     spec = builder(cfg, turbine, scenario)
+    if kind in OWN_TORQUE_LAW:
+        return spec
     # every pitch controller runs with the turbine's torque law (partial load, issue 14)
     from dataclasses import replace
 

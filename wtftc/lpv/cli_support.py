@@ -88,13 +88,14 @@ def synthesis_names(spec: str) -> list[str]:
     return out
 
 
-def synthesize_targets(names: list[str], *, force: bool = False, root: Path | None = None) -> Iterator[str]:
-    """Synthesise (or reuse) each named controller; yields progress lines."""
+def synthesize_targets(names: list[str], *, force: bool = False, root: Path | None = None,
+                       turbine=None) -> Iterator[str]:
+    """Synthesise (or reuse) each named controller for ``turbine`` (None: :func:`default_turbine`); yields lines."""
     from wtftc.cache import ensure_controller
     from wtftc.config import load_controller
     from wtftc.lpv.verify import verify_file
 
-    turbine = default_turbine()
+    turbine = default_turbine() if turbine is None else turbine
     for name in names:
         cfg = load_controller(name)
         if getattr(cfg, "type", None) != "lpv":

@@ -23,6 +23,7 @@ branch to ``wtftc.sim.kernel._controller_step``, and return a
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,6 +32,7 @@ import numpy as np
 KIND_CONSTANT = 0  # holds u = params[0:4] (open loop; tests)
 KIND_PI = 1  # wtftc.control.pi.pi_step
 KIND_LPV = 2  # wtftc.control.lpv_runtime.lpv_step
+KIND_ROSCO = 3  # wtftc.control.rosco.rosco_step (ROSCO's libdiscon.so, issue 18)
 
 # --- measurement vector y (what the controller sees at each sample)
 Y_OMEGA_R = 0  # measured rotor speed [rad/s]
@@ -72,6 +74,13 @@ class ControllerSpec:
         The generator-torque law shared by every pitch controller
         (:func:`wtftc.control.torque.torque_params`, partial load and the
         transition, issue 14); empty: the controller's own torque reference.
+    session : callable or None
+        For a controller with resources per run (ROSCO's library, issue 18):
+        ``session(params, y0, notes)`` returns a context manager that opens
+        them for one run and yields the live ``params``; ``y0`` is the
+        initial measurement vector, ``notes`` a list that gets the library's
+        messages (``SimResult.info["controller_messages"]``). None:
+        ``params`` as they are.
     """
 
     name: str
@@ -80,3 +89,4 @@ class ControllerSpec:
     state0: np.ndarray
     info: dict = field(default_factory=dict)
     torque_params: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    session: Callable | None = None

@@ -35,6 +35,7 @@ surface, v_i <= 0 or omega_r <= 0) ends the run with a status code.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 
@@ -44,12 +45,14 @@ import numpy as np
 from wtftc import _jit  # noqa: F401
 from wtftc.control.lpv_runtime import lpv_step
 from wtftc.control.pi import pi_step
+from wtftc.control.rosco import rosco_step
 from wtftc.control.torque import TQ_ENABLED, steady_state, torque_law
 from wtftc.params import Scenario, Turbine
 from wtftc.sim.interface import (
     KIND_CONSTANT,
     KIND_LPV,
     KIND_PI,
+    KIND_ROSCO,
     N_U,
     N_Y,
     U_T_G,
@@ -225,6 +228,8 @@ def _controller_step(kind, t, y, state, params, u, tq):
         pi_step(t, y, state, params, u)
     elif kind == KIND_LPV:
         lpv_step(t, y, state, params, u)
+    elif kind == KIND_ROSCO:
+        rosco_step(t, y, state, params, u)  # ROSCO runs its own torque law: torque_params stay empty
     else:  # KIND_CONSTANT
         for i in range(N_U):
             u[i] = params[i]
@@ -919,8 +924,9 @@ def simulate(
     t_wall = time.perf_counter()
     if decimation < 1 or n_sub < 1:
         raise ValueError("decimation and n_sub must be >= 1")
-    if controller.kind not in (KIND_CONSTANT, KIND_PI, KIND_LPV):
-        raise ValueError(f"unknown controller kind {controller.kind}; allowed: {KIND_CONSTANT}, {KIND_PI}, {KIND_LPV}")
+    kinds = (KIND_CONSTANT, KIND_PI, KIND_LPV, KIND_ROSCO)
+    if controller.kind not in kinds:
+        raise ValueError(f"unknown controller kind {controller.kind}; allowed: {', '.join(map(str, kinds))}")
     pin = prepare(turbine, scenario, seed=seed, duration=duration, n_sub=n_sub)
     n = pin.n
     n_out = (n - 1) // decimation + 1
@@ -936,16 +942,26 @@ def simulate(
     rec = dict(controller.info.get("record", {}))
     rec_idx = np.array(list(rec.values()), dtype=np.int64)
     out_c = np.full((n_out, rec_idx.size), np.nan)
-    t_k = time.perf_counter()
-    c_k = time.thread_time()
-    status, k_end, ise_w, ise_b = _run(
-        x, pin.plant, pin.surface.packed, n, n_sub, pin.wind.v_rotor, pin.alpha, pin.noise,
-        pin.phi_dt, pin.gam_dt, pin.phi_tw, pin.gam_tw, pin.phi_dh, pin.gam_dh, pin.gsl_dt, pin.gsl_tw, pin.fac_cum, pin.d_pitch, pin.d_conv,
-        int(controller.kind), cparams, cstate, u0, decimation, out_f, out_b,
-        np.ascontiguousarray(controller.torque_params, dtype=np.float64), rec_idx, out_c,
-    )
-    kernel_time = time.perf_counter() - t_k
-    kernel_cpu = time.thread_time() - c_k
+    session = contextlib.nullcontext(cparams)
+    notes: list[str] = []  # what the controller library reported (ROSCO's warnings)
+    if controller.session is not None:  # per-run resources (ROSCO's library, issue 18)
+        y0 = np.zeros(N_Y)
+        y0[Y_OMEGA_R], y0[Y_OMEGA_G], y0[Y_T_G] = x[X_WR], x[X_WG], x[X_TG]
+        y0[Y_BETA1 : Y_BETA1 + 3] = x[X_B : X_B + 3]
+        y0[Y_V_TRUE], y0[Y_TS] = pin.wind.v_rotor[0], pin.plant[P_TS]
+        session = controller.session(cparams, y0, notes)
+    with session as live:
+        cparams = np.ascontiguousarray(live, dtype=np.float64)
+        t_k = time.perf_counter()
+        c_k = time.thread_time()
+        status, k_end, ise_w, ise_b = _run(
+            x, pin.plant, pin.surface.packed, n, n_sub, pin.wind.v_rotor, pin.alpha, pin.noise,
+            pin.phi_dt, pin.gam_dt, pin.phi_tw, pin.gam_tw, pin.phi_dh, pin.gam_dh, pin.gsl_dt, pin.gsl_tw, pin.fac_cum, pin.d_pitch, pin.d_conv,
+            int(controller.kind), cparams, cstate, u0, decimation, out_f, out_b,
+            np.ascontiguousarray(controller.torque_params, dtype=np.float64), rec_idx, out_c,
+        )
+        kernel_time = time.perf_counter() - t_k
+        kernel_cpu = time.thread_time() - c_k
     ts = pin.plant[P_TS]
     n_keep = n_out if status == 0 else min(n_out, k_end // decimation + 1)
     f = out_f[:n_keep]
@@ -961,6 +977,6 @@ def simulate(
         reason=STATUS_REASONS.get(int(status), f"status {status}"),
         wall_time=time.perf_counter() - t_wall,
         kernel_time=kernel_time,
-        info={"controller": controller.name, "n_sub": n_sub, "kernel_cpu_time": kernel_cpu, "seed": scenario.seed if seed is None else int(seed)},
+        info={"controller": controller.name, "n_sub": n_sub, **({"controller_messages": notes} if notes else {}), "kernel_cpu_time": kernel_cpu, "seed": scenario.seed if seed is None else int(seed)},
         **{name: out_c[:n_keep, j].copy() for j, name in enumerate(rec)},  # v_hat, theta_f_hat (issue 16)
     )

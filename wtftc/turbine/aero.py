@@ -12,6 +12,10 @@ Two sources give the same packed form:
   ``tools/fit_cp.py`` to the benchmark Cp table (Odgaard et al. 2009). Only
   the knots and coefficients ship (``wtftc/data/cp_wtftc.npz``). Ct comes
   from one-dimensional momentum theory (see :func:`momentum_ct`).
+- ``cp_model = "package:<file>"``: a ``Cp_Ct_Cq`` file shipped in
+  ``wtftc/data`` (``package:Cp_Ct_Cq.NREL5MW.txt``: ROSCO 2.10.6's NREL 5 MW
+  table, byte-identical to the wheel's ``Examples/Test_Cases/NREL-5MW`` copy,
+  Apache-2.0), read like a path;
 - a path to a ``Cp_Ct_Cq`` text file (the ROSCO / AeroDyn rotor-performance
   format: pitch vector [deg], TSR vector, optionally a wind-speed vector,
   then the Cp, Ct and Cq matrices with TSR along rows): a cubic spline
@@ -65,6 +69,7 @@ __all__ = [
     "momentum_ct",
     "fit_spline_surface",
     "read_cp_ct_cq",
+    "resolve_cp_model",
     "SurfaceError",
 ]
 
@@ -416,7 +421,8 @@ def fit_spline_surface(lam, beta, cp_grid, ct_grid, smoothing: float = 1e-4):
 _SECTIONS = {
     "pitch": re.compile(r"pitch", re.I),
     "tsr": re.compile(r"tsr|tip.?speed", re.I),
-    "wind": re.compile(r"wind", re.I),
+    # "wind speed", not "wind": ROSCO's title line reads "... tables for the NREL-5MW wind turbine"
+    "wind": re.compile(r"wind[ _-]*speed", re.I),
     "cp": re.compile(r"power", re.I),
     "ct": re.compile(r"thrust", re.I),
     "cq": re.compile(r"torque", re.I),
@@ -499,16 +505,38 @@ def _load_cached(model: str) -> CpSurface:
     return CpSurface.from_splines(tx, ty, ccp, cct, (tsr[0], tsr[-1]), (beta[0], beta[-1]), str(model))
 
 
+#: Prefix of a ``cp_model`` that names a ``Cp_Ct_Cq`` file shipped in ``wtftc/data``.
+PACKAGE_PREFIX = "package:"
+
+
+def resolve_cp_model(model: str) -> str:
+    """``"wtftc"``, or the absolute path of the ``Cp_Ct_Cq`` file that ``model`` names.
+
+    ``package:<file>`` is ``wtftc/data/<file>`` of the installed package; any
+    other string is a path (``~`` expanded, relative to the working folder).
+    Raises :class:`SurfaceError` for an unknown packaged name.
+    """
+    if model == "wtftc":
+        return model
+    if model.startswith(PACKAGE_PREFIX):
+        name = model[len(PACKAGE_PREFIX):]
+        data = resources.files("wtftc") / "data"
+        shipped = sorted(p.name for p in data.iterdir() if p.name.endswith(".txt"))
+        if name not in shipped:
+            raise SurfaceError(f"no packaged Cp file {name!r} (got {model!r}; expected one of: "
+                               f"{', '.join(PACKAGE_PREFIX + n for n in shipped) or 'none'})")
+        return str(Path(str(data / name)).resolve())
+    return str(Path(model).expanduser().resolve())
+
+
 def load_surface(aero: Aerodynamics) -> CpSurface:
     """The Cp/Ct surface named by ``aero.cp_model``.
 
-    ``"wtftc"`` is the project's fitted surface; anything else is a path to a
+    ``"wtftc"`` is the project's fitted surface, ``package:<file>`` a
+    ``Cp_Ct_Cq`` file shipped in ``wtftc/data``; anything else is a path to a
     ``Cp_Ct_Cq`` text file. Raises :class:`SurfaceError` with the reason.
     """
-    model = aero.cp_model
-    if model != "wtftc":
-        model = str(Path(model).expanduser().resolve())
-    return _load_cached(model)
+    return _load_cached(resolve_cp_model(aero.cp_model))
 
 
 def beta_deg(beta: float) -> float:
