@@ -378,7 +378,7 @@ class DisconSession:
 
     def __exit__(self, *exc) -> None:
         try:
-            if self.fn and exc[0] is None:
+            if self.fn and exc[0] is None and self.fail[0] >= 0:  # a failed instance gets no last call
                 self.finish()
         finally:
             self._cleanup()
