@@ -4,10 +4,11 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: help install test test-fast check lint bench table1 synthesize wheel-smoke clean
+.PHONY: help install test test-fast check lint bench table1 nrel5mw synthesize wheel-smoke clean
 
 help:
 	@echo "make table1   install (if needed) and reproduce Table I end to end"
+	@echo "make nrel5mw  Table I on the NREL 5 MW with ROSCO (issue 18)"
 	@echo "make test     install (if needed) and run the whole test suite (what CI runs, ~10 min)"
 	@echo "make test-fast  the same without the tests marked slow (~3 min)"
 	@echo "make check    ruff + tests"
@@ -18,6 +19,9 @@ $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[dev,dask]'
+	# ROSCO's compiled controller and NREL 5 MW files (issue 18); --no-deps: its Python
+	# requirements pull in wisdem, and wtftc uses only the library and the data files
+	$(BIN)/python -m pip install -q --no-deps rosco==2.10.6
 	@touch $(STAMP)
 
 install: $(STAMP)
@@ -57,6 +61,11 @@ table1: $(STAMP)
 	$(BIN)/wtftc plot fig5 --study table1
 	$(BIN)/wtftc simulate --study airsweep
 	$(BIN)/wtftc plot sweep --study airsweep --out results/table1/air_content_sweep.png
+
+nrel5mw: $(STAMP)
+	$(BIN)/wtftc synthesize --controller aftc,pftc --turbine nrel5mw
+	$(BIN)/wtftc simulate --study nrel5mw_table1
+	$(BIN)/wtftc table --study nrel5mw_table1
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

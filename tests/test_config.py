@@ -300,7 +300,8 @@ def test_yaml_non_string_key_rejected():
 
 def test_schema_rows_cover_every_leaf_and_docs_mention_them():
     doc = (ROOT / "docs" / "config.md").read_text()
-    models = [Turbine, Scenario, config.ReferenceControllerConfig, config.LPVControllerConfig, config.StudySpec]
+    models = [Turbine, Scenario, config.ReferenceControllerConfig, config.LPVControllerConfig,
+              config.RoscoControllerConfig, config.StudySpec]
     missing = [key for m in models for key, *_ in config.schema_rows(m) if f"`{key}`" not in doc]
     assert not missing, f"docs/config.md lacks: {missing}"
 
@@ -308,7 +309,8 @@ def test_schema_rows_cover_every_leaf_and_docs_mention_them():
 def test_docs_config_tables_match_the_schema_row_by_row():
     """Each table row of docs/config.md is the generated one: type, default, bounds, description."""
     doc = set((ROOT / "docs" / "config.md").read_text().splitlines())
-    models = [Turbine, Scenario, config.ReferenceControllerConfig, config.LPVControllerConfig, config.StudySpec]
+    models = [Turbine, Scenario, config.ReferenceControllerConfig, config.LPVControllerConfig,
+              config.RoscoControllerConfig, config.StudySpec]
     stale = [row for m in models for row in config.schema_markdown(m).splitlines() if row not in doc]
     assert not stale, "docs/config.md differs from the schema; expected these rows:\n" + "\n".join(stale)
 

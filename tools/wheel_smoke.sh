@@ -4,7 +4,8 @@
 # 1. Builds the wheel and checks that it holds every config of configs/.
 # 2. Installs it WITHOUT extras into a fresh venv outside the checkout, then, from a
 #    folder that is not a checkout: `wtftc --help`, `wtftc config list`, `wtftc validate`
-#    of shipped configs by name, and a 10 s `wtftc simulate`.
+#    of shipped configs by name, a 10 s `wtftc simulate`, and controller rosco without the
+#    rosco wheel (exit 2 naming `pip install --no-deps rosco==2.10.6`; issue 18).
 # 3. `pip install .` (no extras, no wheel step) into a second fresh venv: `wtftc --help`.
 # Needs the package registry (PyPI) for the dependencies. Fails loudly on the first problem.
 set -euo pipefail
@@ -54,6 +55,17 @@ df = pd.read_csv(sys.argv[1], comment="#")
 assert len(df) == 1 and df.status.iloc[0] == "ok", df[["case_id", "status", "reason"]]
 print(f"   {df.case_id.iloc[0]}: ok, ise_omega_g = {df.ise_omega_g.iloc[0]:.4g} rad^2/s")
 EOF
+
+step "controller rosco without the rosco wheel: exit 2 and the install command (issue 18)"
+set +e
+"$w" simulate --study nrel5mw_table1 --controller rosco --scenario nrel5mw_nominal7 --duration 1 -j 1 \
+  --out rosco_missing > rosco.out 2> rosco.err
+rc=$?
+set -e
+[ "$rc" -eq 2 ] || { cat rosco.err >&2; fail "rosco without its wheel: exit $rc, expected 2"; }
+grep -q "pip install --no-deps rosco==2.10.6" rosco.err || { cat rosco.err >&2; fail "no install command in the message"; }
+! grep -q "Traceback" rosco.err || fail "rosco without its wheel: a traceback"
+echo "   $(head -1 rosco.err)"
 
 step "pip install . (no extras) into another fresh venv: wtftc --help"
 "$PYTHON" -m venv "$tmp/venv2"
