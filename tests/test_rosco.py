@@ -181,3 +181,27 @@ def test_absent_wheel_names_the_install_command(monkeypatch):
     with pytest.raises(discon.RoscoMissing, match=r"pip install --no-deps rosco==2\.10\.6") as e:
         discon.find_rosco()
     assert e.value.exit_code == 2
+
+
+@needs_rosco
+def test_a_discon_in_that_rosco_rejects_raises_its_message(tmp_path):
+    """aviFAIL < 0 at the first call: ROSCO's own message, no run; a relative PerfFileName is resolved."""
+    from wtftc.config import RoscoControllerConfig
+    from wtftc.control.discon import DisconError
+    from wtftc.control.factory import build_controller
+    from wtftc.sim.kernel import simulate
+
+    src = (ROSCO.example_dir / "DISCON.IN").read_text()
+    bad = src.replace("2                   ! VS_ControlMode", "9                   ! VS_ControlMode")
+    assert bad != src
+    (tmp_path / "DISCON.IN").write_text(bad)
+    (tmp_path / "Cp_Ct_Cq.NREL5MW.txt").write_bytes((ROSCO.example_dir / "Cp_Ct_Cq.NREL5MW.txt").read_bytes())
+    cfg = RoscoControllerConfig(name="bad", discon_in=str(tmp_path / "DISCON.IN"))
+    sc = _steady(18.0, duration=1.0)
+    spec = build_controller(cfg, TURBINE, sc)
+    assert spec.info["perf_file"] == str(tmp_path / "Cp_Ct_Cq.NREL5MW.txt")
+    with pytest.raises(DisconError, match="VS_ControlMode"):
+        simulate(TURBINE, sc, spec)
+    # the same folder with the valid file runs
+    (tmp_path / "DISCON.IN").write_text(src)
+    assert simulate(TURBINE, sc, build_controller(cfg, TURBINE, sc)).status == "ok"

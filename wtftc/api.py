@@ -138,9 +138,9 @@ def _scenario(obj):
 
 
 def _controller(obj):
-    from wtftc.config import LPVControllerConfig, ReferenceControllerConfig
+    from wtftc.config import LPVControllerConfig, ReferenceControllerConfig, RoscoControllerConfig
 
-    if isinstance(obj, LPVControllerConfig | ReferenceControllerConfig):
+    if isinstance(obj, LPVControllerConfig | ReferenceControllerConfig | RoscoControllerConfig):
         return obj.name, obj
     if isinstance(obj, str | Path):
         cfg = load_controller_config(obj)
