@@ -205,3 +205,14 @@ def test_a_discon_in_that_rosco_rejects_raises_its_message(tmp_path):
     # the same folder with the valid file runs
     (tmp_path / "DISCON.IN").write_text(src)
     assert simulate(TURBINE, sc, build_controller(cfg, TURBINE, sc)).status == "ok"
+
+
+@needs_rosco
+def test_roscos_nrel5mw_file_on_another_turbine_is_refused(tmp_path):
+    """Run as asked or not at all: on the benchmark turbine the NREL 5 MW file regulates to 122.9, not 162 rad/s
+    (measured: -24 % mean speed at 18 m/s), so it is exit 2 naming the records."""
+    r = _wtftc("simulate", "--scenario", "nominal7", "--controller", "rosco", "--duration", "1", cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    assert "PC_RefSpd = 122.91 rad/s vs turbine 'sloth2010' generator.rated_speed = 162 rad/s" in r.stderr
+    assert "VS_RtPwr" in r.stderr and "WE_GearboxRatio" in r.stderr

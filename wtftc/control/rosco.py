@@ -219,11 +219,41 @@ def _run_session(s, dfile, library, params, y0):
 
 
 
+#: (DISCON.IN record, what it must equal on the turbine, unit): a file tuned for another turbine
+#: regulates to another rated point, so it is refused rather than run as something else.
+_RATED_RECORDS = (
+    ("PC_RefSpd", lambda t: t.generator.rated_speed, "rad/s", "generator.rated_speed"),
+    ("VS_RtPwr", lambda t: t.generator.rated_power, "W", "generator.rated_power"),
+    ("WE_GearboxRatio", lambda t: t.drive_train.gear_ratio, "-", "drive_train.gear_ratio"),
+)
+#: Relative mismatch that makes a DISCON.IN another turbine's [-]: the file prints these to >= 5 digits.
+RATED_TOLERANCE = 0.01
+
+
+def _check_turbine(cfg, dfile, turbine) -> None:
+    from wtftc.errors import UsageError
+
+    bad = []
+    for key, want, unit, ours in _RATED_RECORDS:
+        if key not in dfile.values:
+            continue
+        got = float(dfile.floats(key)[0])
+        w = float(want(turbine))
+        if abs(got / w - 1.0) > RATED_TOLERANCE:
+            bad.append(f"{key} = {got:g} {unit} vs turbine '{turbine.name}' {ours} = {w:g} {unit}")
+    if bad:
+        raise UsageError(
+            f"controller '{cfg.name}': DISCON.IN {dfile.path} is tuned for another turbine ({'; '.join(bad)}; "
+            f"expected within {RATED_TOLERANCE:.0%}); give controller.discon_in a file tuned for this turbine "
+            "(the shipped one is the NREL 5 MW's: use turbine nrel5mw)")
+
+
 def build_rosco_controller(cfg, turbine, scenario) -> ControllerSpec:
     """Kernel spec for a ``rosco`` controller config on ``turbine``.
 
     Checks the wheel, the library and the DISCON.IN now (clear errors, exit
-    2), then leaves the loading to :func:`rosco_session`, once per run.
+    2; a file whose rated speed, power or gear ratio is not the turbine's is
+    refused), then leaves the loading to :func:`rosco_session`, once per run.
     """
     library, discon, libs, version = resolve_paths(cfg)
     dfile = read_discon_in(discon)
@@ -233,6 +263,7 @@ def build_rosco_controller(cfg, turbine, scenario) -> ControllerSpec:
         from wtftc.errors import UsageError
 
         raise UsageError(f"DISCON.IN {discon}: WE_Mode: not an integer (got {dfile.get('WE_Mode')!r})") from None
+    _check_turbine(cfg, dfile, turbine)
     params = np.zeros(N_P)
     params[P_WIND_EVERY] = 1.0 if we_mode == 0 else 0.0
     params[P_ETA_G] = turbine.generator.efficiency
