@@ -129,6 +129,17 @@ def test_rosco_runs_are_independent_of_global_state():
     assert a.status == b.status == "ok"
     np.testing.assert_array_equal(a.omega_g, b.omega_g)  # bit-identical: no state carried over
     np.testing.assert_array_equal(a.beta_ref, b.beta_ref)
+    # two threads of one process (a threaded Dask worker): serialised, still identical
+    import threading
+
+    out = []
+    threads = [threading.Thread(target=lambda: out.append(simulate(TURBINE, sc, spec, duration=20.0)))
+               for _ in range(2)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert len(out) == 2 and all(np.array_equal(r.omega_g, a.omega_g) for r in out)
     # ROSCO's own guard, which the private copies avoid
     with DisconSession(ROSCO.library, read_discon_in(ROSCO.example_dir / "DISCON.IN"),
                        libs_dir=ROSCO.libs_dir) as s:

@@ -48,6 +48,7 @@ import re
 import shutil
 import sys
 import tempfile
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -256,6 +257,9 @@ def _run_copy(src: DisconFile, logging_level: int | None) -> str:
 
 
 _LOADED_DEPS: set[Path] = set()
+#: One open session per process at a time: file descriptor 1 is process-wide, so two sessions in
+#: two threads (a threaded Dask worker) would swap each other's logs. Processes run in parallel.
+_SESSION_LOCK = threading.RLock()  # re-entrant: nested sessions in one thread nest their redirects
 
 
 def _load_deps(libs_dir: Path | None) -> None:
@@ -340,6 +344,7 @@ class DisconSession:
         self.fn = 0
         self.log: Path | None = None
         self.output_text = ""
+        self._locked = False
         self._redirect: contextlib.ExitStack | None = None
 
     def __enter__(self) -> DisconSession:
@@ -350,8 +355,10 @@ class DisconSession:
         if self.discon_in.get("WE_Mode").strip() != "0" and not perf.is_file():
             raise UsageError(f"DISCON.IN {self.discon_in.path}: PerfFileName {perf} not found (ROSCO reads it "
                              "relative to the DISCON.IN's folder)")
-        self.dir = Path(tempfile.mkdtemp(prefix="wtftc-discon-"))
+        _SESSION_LOCK.acquire()
+        self._locked = True
         try:
+            self.dir = Path(tempfile.mkdtemp(prefix="wtftc-discon-"))
             _load_deps(self.libs_dir)
             copy = self.dir / f"libdiscon-{os.getpid()}-{id(self):x}.so"
             shutil.copyfile(self.library, copy)
@@ -439,3 +446,6 @@ class DisconSession:
         if self.dir is not None:
             shutil.rmtree(self.dir, ignore_errors=True)
             self.dir = None
+        if self._locked:
+            self._locked = False
+            _SESSION_LOCK.release()
