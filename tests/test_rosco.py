@@ -227,3 +227,9 @@ def test_roscos_nrel5mw_file_on_another_turbine_is_refused(tmp_path):
     assert "Traceback" not in r.stderr
     assert "PC_RefSpd = 122.91 rad/s vs turbine 'sloth2010' generator.rated_speed = 162 rad/s" in r.stderr
     assert "VS_RtPwr" in r.stderr and "WE_GearboxRatio" in r.stderr
+
+
+def test_synthesize_turbine_option_names_unknown_turbines(tmp_path):
+    r = _wtftc("synthesize", "--controller", "aftc", "--turbine", "nrel5nw", cwd=tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "nrel5nw" in r.stderr and "nrel5mw" in r.stderr  # the close match
