@@ -105,9 +105,12 @@ def _pi_statespace(cfg, turbine, v: float, surface):
         sb, sf = gain_schedule(turbine, surface, reference_wind=cfg.schedule_reference_wind_m_s)
         # the run time interpolates at the integrator pitch: at steady state, beta_op(v)
         f = float(np.interp(math.degrees(operating_point(float(v), turbine, surface).beta), sb, sf))
+    from wtftc.control.pi_tuning import pi_gains
+
+    g = pi_gains(cfg, turbine, surface)  # the gains the simulation runs: tuning.rule margins is tuned for this turbine
     d = math.pi / 180.0
     # beta_ref = (K_p + K_i/s) * (omega_g - omega_g,nom) [deg]: x' = e, u = K_i x + K_p e
-    return control.ss([[0.0]], [[1.0, 0.0, 0.0]], [[f * cfg.ki * d]], [[f * cfg.kp * d, 0.0, 0.0]],
+    return control.ss([[0.0]], [[1.0, 0.0, 0.0]], [[f * g.ki * d]], [[f * g.kp * d, 0.0, 0.0]],
                       inputs=list(_Y), outputs=["beta_ref"], states=["x_I"], name=f"K_{cfg.name}")
 
 
@@ -126,14 +129,17 @@ def controller_statespace(entry: dict, turbine, v: float, air_content_pct: float
 
 
 def analysis_controllers(names: list[str] | None = None, *, root: Path | None = None,
-                         skipped: list[str] | None = None) -> list[dict]:
+                         skipped: list[str] | None = None, turbine=None) -> list[dict]:
     """Controllers to analyse: each ``{"name", "type", "config", "controller" (LPV: Controller)}``.
 
     ``names=None``: every controller config on the search path; LPV configs that
     reuse another's synthesis (``synthesis_of``) are left out (same linear
     controller), and so are LPV controllers not synthesised yet (their names
     are appended to ``skipped``). LPV controllers are read from
-    ``results/controllers/<name>.h5``; they are never synthesised here.
+    ``results/controllers/<name>.h5`` (for another ``turbine``:
+    ``<name>@<turbine>.h5``); they are never synthesised here. A compiled
+    controller (type ``rosco``) has no linear model: its entry has type
+    ``rosco`` and the caller leaves it out.
 
     Raises
     ------
@@ -152,14 +158,15 @@ def analysis_controllers(names: list[str] | None = None, *, root: Path | None = 
             if names is None and getattr(cfg, "synthesis_of", None):
                 continue
             target = cfg.synthesis_of or cfg.name
-            path = stable_path(target, root)
+            path = stable_path(target, root, turbine=turbine)
             if not path.exists():
                 if names is None:
                     if skipped is not None:
                         skipped.append(cfg.name)
                     continue
+                tb = "" if turbine is None else f" --turbine {turbine.name}"
                 raise WtftcError(f"controller '{name}' is not synthesised: no {path} "
-                                 f"(run: wtftc synthesize --controller {target})")
+                                 f"(run: wtftc synthesize --controller {target}{tb})")
             out.append({"name": cfg.name, "type": "lpv", "config": cfg, "controller": read_controller(path)})
         else:
             out.append({"name": cfg.name, "type": str(getattr(cfg, "type", "reference")), "config": cfg,

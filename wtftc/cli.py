@@ -956,9 +956,13 @@ def _plot_linear(what: str, study: str, out: Path | None, names: list[str] | Non
     base = out if out is not None and out.suffix else (out or Path("results") / "analysis") / what
     turbine = load_study(study).turbine
     skipped: list[str] = []
-    entries = analysis_controllers(names, skipped=skipped)
+    entries = analysis_controllers(names, skipped=skipped, turbine=turbine)
     if skipped:
         _status(f"{what}: left out (not synthesised; run wtftc synthesize): {', '.join(skipped)}")
+    opaque = [e["name"] for e in entries if e["type"] == "rosco"]
+    if opaque:
+        _status(f"{what}: left out (a compiled controller has no linear model): {', '.join(opaque)}")
+        entries = [e for e in entries if e["type"] != "rosco"]
     if what == "sigma":
         entries = [e for e in entries if e["type"] == "lpv"]
         if not entries:
