@@ -108,9 +108,11 @@ def test_pi_margins_match_an_independent_loop_computation():
     from wtftc.turbine.operating_point import operating_point
 
     tb = wtftc.load_study("table1").turbine
-    cfg = load_controller("reference")
+    # the benchmark's fixed gains (Kp = 4, Ki = 1); this test once read them from `reference`, whose
+    # rule-tuned gains the analysis then ignored (issue 18: it analyses the gains the simulation runs)
+    cfg = load_controller("benchmark_pi")
     surf = load_surface(tb.aerodynamics)
-    entries = [e for e in analysis_controllers(["reference"])]
+    entries = [e for e in analysis_controllers(["benchmark_pi"])]
     df = margins_table(entries, tb, winds=[18.0, 25.0])
     for air, v in ((7.0, 18.0), (15.0, 25.0)):
         op = operating_point(v, tb, surf)
@@ -131,6 +133,26 @@ def test_pi_margins_match_an_independent_loop_computation():
     # the benchmark PI at 15 % and 25 m/s: an unstable loop (the limit cycle of Table I); stable at 7 %
     assert not df[(df.air_content_pct == 15.0) & (df.wind_m_s == 25.0)].stable.iloc[0]
     assert df[df.air_content_pct == 7.0].stable.all()
+
+
+def test_margins_of_the_rule_tuned_pi_are_the_tuning_rules():
+    """wtftc.analysis analyses the gains the simulation runs: for tuning.rule margins, the tuned ones.
+
+    Oracle: pi_tuning's own margins at 7 %, 18 m/s. The two loop models differ (the tuning's has the
+    100 Hz hold; measured: 10.24 vs 10.66 dB, 64.4 vs 65.3 deg), so 0.6 dB / 1.5 deg; the config's
+    default kp = 4 instead of the rule's 3.04 would shift the gain margin by 20 log10(4/3.04) = 2.4 dB.
+    """
+    from wtftc.analysis import analysis_controllers, margins_table
+    from wtftc.control.pi_tuning import pi_gains
+
+    tb = wtftc.load_study("table1").turbine
+    g = pi_gains(load_controller("reference"), tb, load_surface(tb.aerodynamics))
+    assert g.kp != 4.0  # the rule's gains, not the config's default kp
+    m = next(x for x in g.table if x.air_content_pct == 7.0 and x.v == 18.0)
+    df = margins_table(analysis_controllers(["reference"]), tb, winds=[18.0])
+    row = df[df.air_content_pct == 7.0].iloc[0]
+    assert row.gm_db == pytest.approx(m.gain_margin_db, abs=0.6)
+    assert row.pm_deg == pytest.approx(m.phase_margin_deg, abs=1.5)
 
 
 def test_aftc_runs_record_v_hat_and_theta_f_hat(root, monkeypatch):
