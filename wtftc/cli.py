@@ -440,17 +440,24 @@ def synthesize(
     from wtftc.lpv.cli_support import synthesis_names, synthesize_targets
 
     names = synthesis_names(controller)
+    current: list[_Waiting] = []
+
+    def step(name: str, line: str) -> None:  # a PFTC step solved: say so, keep the heartbeat
+        if current:
+            current[0].relabel(f"synthesize {name}: {line}; next solve")
+
     tb = None
     if turbine is not None:
         from wtftc.config import load_turbine
 
         tb = load_turbine(turbine)
-    lines = synthesize_targets(names, force=force, turbine=tb)
+    lines = synthesize_targets(names, force=force, progress=step, turbine=tb)
     label = f"synthesize: loading the configs ({len(names)} controller(s))"
     while True:
         # the library yields a line per step and never prints; the wait for the next line
         # (a synthesis: LMI solve(s) and the verification, tens of seconds) gets a spinner
-        with _Waiting(label, every=10.0):
+        with _Waiting(label, every=10.0) as w:
+            current[:] = [w]
             line = next(lines, None)
         if line is None:
             break
@@ -535,6 +542,71 @@ def verify(
         typer.echo(line)
     if not passed:
         raise typer.Exit(1)
+
+
+class PFTCMethod(enum.StrEnum):
+    two_step = "two_step"
+    alternating = "alternating"
+    sequential = "sequential"
+
+
+@app.command()
+@_handled
+def bracket(
+    controller: Annotated[str, typer.Argument(help="A passive LPV controller config (e.g. pftc).")] = "pftc",
+    hi: Annotated[float, typer.Option(help="gamma_f to start the certified end from [-].", min=1e-3)] = 3.0,
+    tol: Annotated[float, typer.Option(help="Stop when the ends are within this relative gap [-].",
+                                       min=1e-4, max=0.5)] = 0.02,
+    max_points: Annotated[int, typer.Option(help="Largest number of bisection midpoints.", min=0, max=30)] = 6,
+    method: Annotated[PFTCMethod | None, typer.Option(help="BMI method (default: the config's passive.method).")]
+    = None,
+    iterations: Annotated[int | None, typer.Option(help="Solves after step 2 for alternating/sequential "
+                                                         "(default: the config's passive.refine_iterations).",
+                                                   min=0, max=100)] = None,
+    out: Annotated[Path, typer.Option(help="Folder for bracket.csv, bracket.md and bracket.png.")]
+    = Path("results/pftc_bracket"),
+) -> None:
+    """Bracket the smallest certifiable gamma_f of a PFTC: proven infeasible below, certified above.
+
+    Each gamma_f is classified certified / infeasible / inconclusive / numerical from the solver
+    statuses (docs/pftc.md, "gamma_f bracket"); numerical failures are retried with the other solver
+    and with rescaling first.
+    """
+    from wtftc.lpv.cli_support import bracket_markdown, bracket_table, pftc_plant_for
+    from wtftc.lpv.pftc import bracket_gamma_f
+    from wtftc.plots import plot_bracket
+
+    cfg, plant, d_n = pftc_plant_for(controller)
+    update = {}
+    if method is not None:
+        update["method"] = method.value
+    if iterations is not None:
+        update["refine_iterations"] = iterations
+    from pydantic import ValidationError
+
+    from wtftc.errors import UsageError
+
+    try:
+        passive = type(cfg.passive).model_validate({**cfg.passive.model_dump(), **update})
+    except ValidationError as exc:
+        why = "; ".join(e["msg"].removeprefix("Value error, ") for e in exc.errors())
+        raise UsageError(f"--method/--iterations with {controller}'s passive block: {why}") from None
+    out.mkdir(parents=True, exist_ok=True)
+    n_max = max_points + 2
+    with _Waiting(f"bracket {controller}: robust relaxation, then up to {n_max} designs "
+                  f"(method {passive.method}; about a minute each)", every=15.0) as wait:
+        def progress(pt):
+            wait.relabel(f"bracket {controller}: gamma_f = {pt.gamma_f:.4f}: {pt.verdict} "
+                         f"(gamma_n {pt.gamma_n:.4g}, {pt.wall_time:.0f} s); next design")
+
+        br = bracket_gamma_f(plant, cfg.lyapunov, cfg.solver, passive, hi=hi, tol=tol, max_points=max_points,
+                             delta_nominal=d_n, progress=progress)
+    bracket_table(br).to_csv(out / "bracket.csv", index=False)
+    md = bracket_markdown(controller, br, passive.method)
+    (out / "bracket.md").write_text(md)
+    plot_bracket(br, out=out / "bracket", title=f"{controller}: gamma_f bracket ({passive.method})")
+    typer.echo(md)
+    typer.echo(f"wrote {out / 'bracket.csv'}, {out / 'bracket.md'}, {out / 'bracket.png'}")
 
 
 def _controller_file(name: str) -> Path:
@@ -790,12 +862,49 @@ def _print_metrics_table(rows: list[dict]) -> None:
     typer.echo(tabulate(table_rows, headers=[c[1] for c in cols], tablefmt="simple"))
 
 
+def _gamma_table(study: str, folder: Path) -> None:
+    import json
+
+    import h5py
+
+    from wtftc.cache import stable_path
+    from wtftc.config import load_controller, load_study
+    from wtftc.report import gamma_metrics_markdown, gamma_metrics_table, load_metrics
+
+    df = load_metrics(folder)
+    turbine = load_study(study).turbine if not Path(study).is_dir() else None
+    gammas = {}
+    for name in dict.fromkeys(df["controller"]):
+        cfg = load_controller(name)
+        if getattr(cfg, "type", None) != "lpv":
+            continue
+        base = cfg.synthesis_of or name
+        path = stable_path(base, None, turbine)
+        if not path.exists():
+            raise FileNotFoundError(2, f"no synthesised controller for '{name}' (run wtftc synthesize)", str(path))
+        with h5py.File(path, "r") as f:
+            g = float(f.attrs["gamma"])
+            gf = float(f.attrs["gamma_f"]) if "gamma_f" in f.attrs else g
+            rec = json.loads(f.attrs["pftc"]) if "pftc" in f.attrs else {}
+        gammas[name] = {"gamma_n": g, "gamma_f": gf, "method": rec.get("method", "convex (AFTC)")}
+    tab = gamma_metrics_table(df, gammas)
+    tab.to_csv(folder / "gamma_table.csv", index=False)
+    md = gamma_metrics_markdown(tab)
+    (folder / "gamma_table.md").write_text(md)
+    typer.echo(md)
+    _err(f"wtftc: wrote {folder / 'gamma_table.md'} and {folder / 'gamma_table.csv'}")
+
+
 @app.command()
 @_handled
 def table(
     study: Annotated[str, typer.Option(help="Study name or YAML path.")] = "table1",
     partial: Annotated[
         bool, typer.Option(help="Build the table even if some cases of the study are not finished.")
+    ] = False,
+    gamma: Annotated[
+        bool, typer.Option(help="Also the certified gamma_n / gamma_f of each LPV controller next to its "
+                                "absolute metrics (mean +- 95 % CI): gamma_table.md/.csv (issue 12).")
     ] = False,
 ) -> None:
     """Rebuild the study's normalised table (paper Table I) from stored results; print it.
@@ -817,6 +926,8 @@ def table(
     loc = study_location(study)
     if not Path(study).is_dir():
         _check_complete(loc.path, study, partial)
+    if gamma:
+        _gamma_table(study, loc.path)
     labels = diagnosis_labels(study)
     if labels is not None:  # a study with diagnosis errors gets one row per scenario (issue 7)
         dtab = build_diagnosis_table(load_metrics(loc.path), labels, normalize=loc.normalize)
