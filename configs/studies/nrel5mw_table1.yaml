@@ -7,7 +7,7 @@
 name: nrel5mw_table1
 description: "Table I on the NREL 5 MW: AFTC, PFTC, rule-tuned PI and ROSCO at 7 % and 15 % air"
 turbine: nrel5mw
-controllers: [aftc, pftc, reference, rosco]
+controllers: [aftc, pftc, pftc_gf3, reference, rosco]   # pftc: paper-ratio design (issue 12); pftc_gf3: the PFTC before it
 scenarios: [nrel5mw_nominal7, nrel5mw_fault15]
 seeds: 1
 root_seed: 2010

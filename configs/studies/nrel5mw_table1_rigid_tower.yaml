@@ -3,7 +3,7 @@
 name: nrel5mw_table1_rigid_tower
 description: "nrel5mw_table1 with a rigid tower (no fore-aft mode): AFTC, PFTC, rule-tuned PI and ROSCO"
 turbine: nrel5mw_rigid_tower
-controllers: [aftc, pftc, reference, rosco]
+controllers: [aftc, pftc, pftc_gf3, reference, rosco]   # pftc: paper-ratio design (issue 12); pftc_gf3: the PFTC before it
 scenarios: [nrel5mw_nominal7, nrel5mw_fault15]
 seeds: 1
 root_seed: 2010
