@@ -63,7 +63,7 @@ table1: $(STAMP)
 	$(BIN)/wtftc plot sweep --study airsweep --out results/table1/air_content_sweep.png
 
 nrel5mw: $(STAMP)
-	$(BIN)/wtftc synthesize --controller aftc,pftc --turbine nrel5mw
+	$(BIN)/wtftc synthesize --controller aftc,pftc,pftc_gf3 --turbine nrel5mw
 	$(BIN)/wtftc simulate --study nrel5mw_table1
 	$(BIN)/wtftc table --study nrel5mw_table1
 
