@@ -46,7 +46,7 @@ BAD_CASES = {
     "unit_slip_efficiency_percent": (4, "generator.efficiency", "looks like percent"),
     "unit_slip_omega_3p_hz": (6, "weights.omega_3p", "looks like Hz"),
     "unknown_scenario_name": (6, "scenarios[1]", "did you mean 'fault15'? expected one of: "),
-    "unknown_controller_name": (5, "controllers[1]", "expected one of: aftc, aftc_oracle, aftc_zoh, benchmark_pi, pftc, pftc_gf3, pftc_robust, pftc_robust_zoh, pftc_zoh, reference, reference_scheduled"),
+    "unknown_controller_name": (5, "controllers[1]", "expected one of: aftc, aftc_oracle, aftc_zoh, benchmark_pi, pftc, pftc_gf3, pftc_robust, pftc_robust_zoh, pftc_zoh, reference, reference_scheduled, rosco"),
     "unknown_turbine_name": (3, "turbine", "unknown turbine 'sloth2011'"),
     "unknown_controller_type": (3, "type", "expected one of: 'reference', 'lpv'"),
     "duplicate_key": (6, "rotor_inertia", "duplicate key (first at line 4"),
@@ -300,7 +300,8 @@ def test_yaml_non_string_key_rejected():
 
 def test_schema_rows_cover_every_leaf_and_docs_mention_them():
     doc = (ROOT / "docs" / "config.md").read_text()
-    models = [Turbine, Scenario, config.ReferenceControllerConfig, config.LPVControllerConfig, config.StudySpec]
+    models = [Turbine, Scenario, config.ReferenceControllerConfig, config.LPVControllerConfig,
+              config.RoscoControllerConfig, config.StudySpec]
     missing = [key for m in models for key, *_ in config.schema_rows(m) if f"`{key}`" not in doc]
     assert not missing, f"docs/config.md lacks: {missing}"
 
@@ -308,7 +309,8 @@ def test_schema_rows_cover_every_leaf_and_docs_mention_them():
 def test_docs_config_tables_match_the_schema_row_by_row():
     """Each table row of docs/config.md is the generated one: type, default, bounds, description."""
     doc = set((ROOT / "docs" / "config.md").read_text().splitlines())
-    models = [Turbine, Scenario, config.ReferenceControllerConfig, config.LPVControllerConfig, config.StudySpec]
+    models = [Turbine, Scenario, config.ReferenceControllerConfig, config.LPVControllerConfig,
+              config.RoscoControllerConfig, config.StudySpec]
     stale = [row for m in models for row in config.schema_markdown(m).splitlines() if row not in doc]
     assert not stale, "docs/config.md differs from the schema; expected these rows:\n" + "\n".join(stale)
 

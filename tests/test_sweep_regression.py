@@ -96,7 +96,7 @@ def table1_cases(tmp_path_factory):
     plan = plan_sweep(
         study=st.name, turbine=st.turbine, scenarios={n: load_scenario(n) for n in ("nominal7", "fault15")},
         controllers=ctrl, seeds=1, root_entropy=st.root_seed, duration=st.duration,
-        out_dir=tmp_path_factory.mktemp("table1"),
+        out_dir=tmp_path_factory.mktemp("table1"), root=RESULTS_ROOT,
     )
     summary = run_sweep(plan, SerialExecutor())
     assert summary.failed == 0

@@ -392,6 +392,11 @@ def synthesize(
                           "every LPV controller config on the search path."),
     ] = "all",
     force: Annotated[bool, typer.Option(help="Re-solve even if a cached controller matches.")] = False,
+    turbine: Annotated[
+        str | None,
+        typer.Option(help="Turbine name or YAML path (default: the table1 study's, sloth2010); another turbine's "
+                          "controllers go to results/controllers/NAME@TURBINE.h5."),
+    ] = None,
 ) -> None:
     """Synthesise the LPV controllers (LMIs) into results/controllers/."""
     from wtftc.commands import synthesis_names, synthesize_targets
@@ -403,7 +408,12 @@ def synthesize(
         if current:
             current[0].relabel(f"synthesize {name}: {line}; next solve")
 
-    lines = synthesize_targets(names, root=Path.cwd(), force=force, progress=step)
+    tb = None
+    if turbine is not None:
+        from wtftc.config import load_turbine
+
+        tb = load_turbine(turbine)
+    lines = synthesize_targets(names, root=Path.cwd(), force=force, progress=step, turbine=tb)
     label = f"synthesize: loading the configs ({len(names)} controller(s))"
     while True:
         # the library yields a line per step and never prints; the wait for the next line
@@ -1023,9 +1033,13 @@ def _plot_linear(what: str, study: str, out: Path | None, names: list[str] | Non
     base = out if out is not None and out.suffix else (out or Path("results") / "analysis") / what
     turbine = load_study(study).turbine
     skipped: list[str] = []
-    entries = analysis_controllers(names, root=Path.cwd(), skipped=skipped)
+    entries = analysis_controllers(names, root=Path.cwd(), skipped=skipped, turbine=turbine)
     if skipped:
         _status(f"{what}: left out (not synthesised; run wtftc synthesize): {', '.join(skipped)}")
+    opaque = [e["name"] for e in entries if e["type"] == "rosco"]
+    if opaque:
+        _status(f"{what}: left out (a compiled controller has no linear model): {', '.join(opaque)}")
+        entries = [e for e in entries if e["type"] != "rosco"]
     if what == "sigma":
         entries = [e for e in entries if e["type"] == "lpv"]
         if not entries:

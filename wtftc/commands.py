@@ -93,11 +93,13 @@ def synthesis_names(spec: str) -> list[str]:
     return out
 
 
-def synthesize_targets(names: list[str], *, root: Path, force: bool = False, progress=None) -> Iterator[str]:
-    """Synthesise (or reuse) each named controller under the results root ``root``; yields progress lines.
+def synthesize_targets(names: list[str], *, root: Path, force: bool = False, progress=None,
+                       turbine=None) -> Iterator[str]:
+    """Synthesise (or reuse) each named controller for ``turbine`` (None: :func:`default_turbine`) under
+    the results root ``root``; yields progress lines.
 
     ``progress(name, line)`` gets a line per solved PFTC step while a synthesis runs."""
-    turbine = default_turbine()
+    turbine = default_turbine() if turbine is None else turbine
     for name in names:
         cfg = load_controller(name)
         if getattr(cfg, "type", None) != "lpv":

@@ -13,7 +13,9 @@ Dispatch is on ``cfg.type`` through :data:`BUILDERS`:
   gain-scheduled;
 - ``"lpv"``: the AFTC / PFTC (:mod:`wtftc.control.lpv_runtime`): the
   synthesised controller ``<root>/results/controllers/<name>.h5``, synthesised
-  first if it is missing or stale (:func:`wtftc.cache.ensure_controller`).
+  first if it is missing or stale (:func:`wtftc.cache.ensure_controller`);
+- ``"rosco"``: NREL's ROSCO, its compiled library in the loop
+  (:mod:`wtftc.control.rosco`, issue 18); it keeps its own torque law.
 
 ``root``, the results root (the folder that holds ``results/``), is always
 passed in: no builder writes relative to the current folder.
@@ -142,11 +144,21 @@ def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> Co
     )
 
 
+def _build_rosco(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> ControllerSpec:  # noqa: ARG001
+    """ROSCO's compiled controller through the Bladed interface (issue 18, :mod:`wtftc.control.rosco`)."""
+    from wtftc.control.rosco import build_rosco_controller
+
+    return build_rosco_controller(cfg, turbine, scenario)
+
+
 #: Builders by ``cfg.type``: ``builder(cfg, turbine, scenario, root)``.
 BUILDERS: dict[str, Callable[[Any, Turbine, Scenario, Path], ControllerSpec]] = {
     "reference": _build_reference,
     "lpv": _build_lpv,
+    "rosco": _build_rosco,
 }
+#: Types that run their own generator-torque law (the turbine's is not applied).
+OWN_TORQUE_LAW = frozenset({"rosco"})
 
 
 def build_controller(cfg: Any, turbine: Turbine, scenario: Scenario, *, root: Path) -> ControllerSpec:
@@ -176,5 +188,7 @@ def build_controller(cfg: Any, turbine: Turbine, scenario: Scenario, *, root: Pa
              f"'{kind}' (expected one of {', '.join(sorted(BUILDERS))})"]
         ) from None
     spec = builder(cfg, turbine, scenario, Path(root))
+    if kind in OWN_TORQUE_LAW:
+        return spec
     # every pitch controller runs with the turbine's torque law (partial load, issue 14)
     return replace(spec, torque_params=torque_params(turbine, surface_for(turbine)))
