@@ -119,7 +119,7 @@ def test_ensure_controller_reuses_a_valid_entry_and_rebuilds_a_corrupt_one(synth
     shutil.copy(path, cdir / f"{key}.h5")
     calls = []
 
-    def fake_design(cfg_, tb_, surf_):
+    def fake_design(cfg_, tb_, surf_, progress=None):  # ensure_controller passes progress (issue 12)
         calls.append(1)
         return design
 
