@@ -534,11 +534,11 @@ def bracket(
     statuses (docs/pftc.md, "gamma_f bracket"); numerical failures are retried with the other solver
     and with rescaling first.
     """
-    from wtftc.commands import bracket_markdown, bracket_table, pftc_plant_for
+    from wtftc.commands import bracket_markdown, bracket_table, passive_config, pftc_plant_for
     from wtftc.lpv.pftc import bracket_gamma_f
     from wtftc.plots import plot_bracket
 
-    cfg, plant, d_n = pftc_plant_for(controller)
+    cfg = passive_config(controller)  # errors before the model is built
     update = {}
     if method is not None:
         update["method"] = method.value
@@ -553,6 +553,7 @@ def bracket(
     except ValidationError as exc:
         why = "; ".join(e["msg"].removeprefix("Value error, ") for e in exc.errors())
         raise UsageError(f"--method/--iterations with {controller}'s passive block: {why}") from None
+    _, plant, d_n = pftc_plant_for(controller)
     out.mkdir(parents=True, exist_ok=True)
     n_max = max_points + 2
     with _Waiting(f"bracket {controller}: robust relaxation, then up to {n_max} designs "

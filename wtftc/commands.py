@@ -150,15 +150,21 @@ def tuning_report(names: list[str] | None = None, turbine_name: str = "sloth2010
     return [(n, pi_gains(c, turbine, surface)) for n, c in cfgs]
 
 
+def passive_config(name: str):
+    """The config of a passive LPV controller (ConfigError naming the key otherwise)."""
+    cfg = load_controller(name)
+    if getattr(cfg, "type", None) != "lpv" or cfg.fault_tolerance != "passive":
+        raise ConfigError([f"controller '{name}' is not a passive LPV controller (type {cfg.type}, "
+                           f"fault_tolerance {getattr(cfg, 'fault_tolerance', None)}); expected e.g. pftc"])
+    return cfg
+
+
 def pftc_plant_for(name: str):
     """(config, passive plant, delta_nominal) of a passive LPV controller config, for the PFTC tools."""
     from wtftc.lpv.design import model_from_config
     from wtftc.lpv.pftc import passive_plant
 
-    cfg = load_controller(name)
-    if getattr(cfg, "type", None) != "lpv" or cfg.fault_tolerance != "passive":
-        raise ConfigError([f"controller '{name}' is not a passive LPV controller (type {cfg.type}, "
-                           f"fault_tolerance {getattr(cfg, 'fault_tolerance', None)}); expected e.g. pftc"])
+    cfg = passive_config(name)
     turbine = default_turbine()
     model = model_from_config(cfg, turbine, load_surface(turbine.aerodynamics))
     return cfg, passive_plant(model.plant, 1), 1.0  # normalised end of the larger omega_n^2 = fault-free
