@@ -1,4 +1,4 @@
-"""The API and the linear analysis on a synthesised AFTC (one synthesis, about 40 s, per module).
+"""The API and the linear analysis on the synthesised AFTC (from the project cache).
 
 Checks the python-control views against the synthesis' own closed loop, the
 certificate (sigma_max <= gamma on the grid), the PI loop margins against an
@@ -20,26 +20,27 @@ from _doctest_help import run_doctests
 from _simhelp import RESULTS_ROOT
 
 import wtftc
-from wtftc.cache import built_for, cache_key
+from wtftc.cache import cache_key, ensure_controller
 from wtftc.config import default_turbine, load_controller
-from wtftc.lpv.design import design_controller
-from wtftc.lpv.store import write_controller
-from wtftc.lpv.verify import closed_loop
+from wtftc.lpv.verify import closed_loop, verify_file
 from wtftc.turbine.aero import load_surface
 
 
 @pytest.fixture(scope="module")
 def root(tmp_path_factory):
-    """A folder with results/controllers/aftc.h5 (and its cache entry), as after wtftc synthesize."""
+    """A folder with results/controllers/aftc.h5 (and its cache entry), as after wtftc synthesize.
+
+    The shipped AFTC from the project's own cache (synthesised and verified there on first use, as
+    every other LPV test uses it), copied: one AFTC synthesis per test run, not one per module."""
     tb = default_turbine()
     cfg = load_controller("aftc")
-    design = design_controller(cfg, tb, load_surface(tb.aerodynamics))
+    res = ensure_controller(cfg, tb, root=RESULTS_ROOT, verify_fn=lambda p: verify_file(p))
     d = tmp_path_factory.mktemp("aftc")
     key = cache_key(cfg, tb)
     path = d / "results" / "controllers" / "aftc.h5"
     (path.parent / "cache").mkdir(parents=True)
-    write_controller(path, design, key=key, built_for=built_for(cfg, tb))
-    shutil.copy(path, path.parent / "cache" / f"{key}.h5")
+    shutil.copy(res.entry, path)
+    shutil.copy(res.entry, path.parent / "cache" / f"{key}.h5")
     return d
 
 
