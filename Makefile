@@ -29,13 +29,18 @@ install: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check wtftc tests bench
 
+# the suite in 2 worker processes (pytest-xdist), a test file per worker at a time (--dist loadfile:
+# module fixtures such as a synthesis or the Table I cases run once); PYTEST_WORKERS=1 runs it serially
+PYTEST_WORKERS ?= 2
+PYTEST_N := $(if $(filter 1,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
+
 test: $(STAMP)
 	$(BIN)/ruff check wtftc tests bench
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(PYTEST_N)
 
 test-fast: $(STAMP)
 	$(BIN)/ruff check wtftc tests bench
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" $(PYTEST_N)
 
 check: test
 
