@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 help:
 	@echo "make table1   install (if needed) and reproduce Table I end to end"
 	@echo "make nrel5mw  Table I on the NREL 5 MW with ROSCO (issue 18)"
-	@echo "make test     install (if needed) and run the whole test suite (what CI runs, ~10 min)"
+	@echo "make test     install (if needed) and run the whole test suite in 2 workers (what CI runs, ~10 min)"
 	@echo "make test-fast  the same without the tests marked slow (~3 min)"
 	@echo "make check    ruff + tests"
 	@echo "make bench    benchmarks: kernel speed, synthesis time, sweep throughput"
