@@ -124,3 +124,12 @@ def test_bracket_refuses_bad_input_with_exit_2(args, needle, tmp_path):
     assert res.exit_code == 2, res.output
     assert needle in res.output and "Traceback" not in res.output
     assert not (tmp_path / "b").exists()  # nothing written
+
+
+def test_bracket_method_choices_are_the_settings_methods():
+    """cli.PFTCMethod is a copy of LPVPassive.method's Literal (typer needs an enum at import): pinned."""
+    import typing
+
+    from wtftc.lpv.settings import LPVPassive
+
+    assert {m.value for m in cli.PFTCMethod} == set(typing.get_args(LPVPassive.model_fields["method"].annotation))

@@ -639,7 +639,8 @@ class PFTCResult:
         Bound at the faulty vertex [-] (= gamma_n if robust).
     gamma_lower : float
         max of the optima of the necessary conditions (20) and (21): a lower
-        bound on the BMI's gamma_n for this Lyapunov structure (nan if both failed).
+        bound on the BMI's gamma_n for this Lyapunov structure (nan if neither ended
+        ``optimal``: an inaccurate optimum is no bound).
     gamma_lower_X, gamma_lower_Y : float
         The optima of (20) and (21) separately (the paper's step 1 for each init).
     two_step_gamma_n : float
