@@ -600,24 +600,33 @@ def with_retries(run, settings: SynthesisSettings, retry: bool = True, *,
     one first; :func:`pick` chooses the one that counts.
 
     ``accept_inaccurate``: an ``optimal_inaccurate`` solution is not retried (for a step whose
-    solution is only a start for the next one, and is not a bound or the final design)."""
+    solution is only a start for the next one, and is not a bound or the final design). An
+    ``optimal_inaccurate`` point that is feasible to half the margin is never retried (:func:`decisive`)."""
     attempts = [run(settings)]
-    done_ = attempts[0].status in DECISIVE or (accept_inaccurate and attempts[0].has_solution)
+    done_ = decisive(attempts[0]) or (accept_inaccurate and attempts[0].has_solution)
     if not retry or done_:
         return attempts
     for tag, s in retry_settings(settings):
         st = run(s)
         st.kind = f"{st.kind} (retry: {tag})"
         attempts.append(st)
-        if st.status in DECISIVE:
+        if decisive(st):
             break
     return attempts
+
+
+def decisive(st: PFTCStep) -> bool:
+    """A step that needs no retry: ``optimal``, a certificate of infeasibility, or an
+    ``optimal_inaccurate`` point that satisfies every constraint to half the margin
+    (:attr:`wtftc.lpv.synthesis.SolveInfo.certified_point`): an upper bound holds on feasibility
+    alone. (A *lower* bound needs ``optimal``: the relaxation's is only recorded then.)"""
+    return st.status in DECISIVE or (st.info is not None and st.info.certified_point)
 
 
 def pick(attempts: Sequence[PFTCStep]) -> PFTCStep:
     """The attempt that counts: the first decisive one, else the first with numbers, else the last."""
     for st in attempts:
-        if st.status in DECISIVE:
+        if decisive(st):
             return st
     return next((st for st in attempts if st.has_solution), attempts[-1])
 
@@ -809,7 +818,7 @@ def synthesize_pftc(
             for a in attempts:
                 progress(a)
         chosen = pick(attempts)
-        if chosen.status == cp.OPTIMAL and "(retry: " in chosen.kind:
+        if chosen.has_solution and decisive(chosen) and "(retry: " in chosen.kind:
             tag = chosen.kind.split("(retry: ")[1].rstrip(")")
             preferred[0] = dict(retry_settings(preferred[0]))[tag]
         return chosen
@@ -876,7 +885,7 @@ def synthesize_pftc(
             for _attempt in range(3):
                 nxt = run(lambda s, p=best.values, t=tau, r=phase_rule, k=kind: solve_sequential(
                     plant, structure, s, point=p, gamma=r, tau_scale=t, kind=k))
-                if nxt.status == cp.OPTIMAL:
+                if nxt.status == cp.OPTIMAL or (nxt.info is not None and nxt.info.certified_point):
                     break
                 tau *= 10.0
         if not nxt.has_solution or not nxt.gamma < best.gamma:

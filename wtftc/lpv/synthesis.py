@@ -814,6 +814,10 @@ def _solver_args(settings: SynthesisSettings, objective: str = "gamma") -> tuple
     opts = dict(settings.options)
     if settings.name == "clarabel":
         opts.setdefault("equilibrate_enable", False)
+        # Clarabel's chordal decomposition (on by default) stopped early on these LMIs: the robust
+        # PFTC relaxation ended 'Solved' at gamma 0.78390 in 33 iterations, without it at 0.78352 in
+        # 27 (both points primal feasible to 1e-9), in 0.6x the time (docs/lpv.md, Solver)
+        opts.setdefault("chordal_decomposition_enable", False)
         if objective == "conditioning":
             opts.setdefault("tol_gap_abs", CONDITIONING_GAP_TOL)
             opts.setdefault("tol_gap_rel", CONDITIONING_GAP_TOL)
@@ -836,6 +840,31 @@ class SolveInfo:
     wall_time: float
     n_scalar_variables: int
     message: str = ""
+    violation: float = float("nan")
+    feasible: bool = False
+
+    @property
+    def certified_point(self) -> bool:
+        """True for a returned point that satisfies every constraint of the SDP to within
+        :data:`FEASIBLE_SHARE` of the margin m (:func:`solve_problem`): its gamma is then a bound,
+        whatever the solver said of optimality (``optimal_inaccurate`` concerns the gap and the
+        dual, not this point's feasibility)."""
+        return self.status in ("optimal", "optimal_inaccurate") and self.feasible
+
+
+#: A returned point is called feasible when no constraint is violated by more than this share of
+#: the margin m: each strict LMI F <= -m*I then still holds as F <= -(1 - share)*m*I.
+FEASIBLE_SHARE = 0.5
+
+
+def max_violation(problem: cp.Problem) -> float:
+    """The largest violation of any constraint at the current values [-] (scaled units):
+    for an LMI ``G >> 0`` the negative part of lambda_min(G) (cvxpy's ``violation()``)."""
+    worst = 0.0
+    for c in problem.constraints:
+        v = c.violation()
+        worst = max(worst, float(np.max(v)) if np.size(v) else 0.0)
+    return worst
 
 
 def solve_problem(built: BuiltProblem, settings: SynthesisSettings) -> SolveInfo:
@@ -857,7 +886,14 @@ def solve_problem(built: BuiltProblem, settings: SynthesisSettings) -> SolveInfo
     iters = int(stats.num_iters) if stats is not None and stats.num_iters is not None else None
     ctime = getattr(prob, "compilation_time", None)
     compile_time = float(ctime) if ctime is not None else float("nan")
-    return SolveInfo(status, settings.name, iters, solve_time, compile_time, wall, nvar, msg)
+    viol = float("nan")
+    if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+        try:
+            viol = max_violation(prob)
+        except (ValueError, TypeError, np.linalg.LinAlgError):  # no values (a solver that returned none)
+            viol = float("nan")
+    feasible = bool(np.isfinite(viol) and viol <= FEASIBLE_SHARE * settings.margin)
+    return SolveInfo(status, settings.name, iters, solve_time, compile_time, wall, nvar, msg, viol, feasible)
 
 
 @dataclass

@@ -1,0 +1,85 @@
+"""An ``optimal_inaccurate`` point counts as a bound only when it is feasible (synthesis.max_violation).
+
+The PFTC procedure takes such a point without a retry (pftc.decisive); these
+tests pin what "feasible" means: every constraint of the SDP violated by at
+most half the margin m at the returned values, measured on the constraints
+themselves (cvxpy's ``violation()``), so an infeasible point is refused.
+"""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+
+from wtftc.lpv import pftc
+from wtftc.lpv.pftc import PFTCStep, pick, with_retries
+from wtftc.lpv.synthesis import (
+    FEASIBLE_SHARE,
+    SolveInfo,
+    SynthesisSettings,
+    _solver_args,
+    max_violation,
+)
+
+
+def _lmi_problem(m: float = 1e-6):
+    X = cp.Variable((2, 2), symmetric=True)
+    A = np.array([[-1.0, 2.0], [0.0, -3.0]])
+    cons = [A.T @ X + X @ A << -m * np.eye(2), X >> np.eye(2)]
+    return cp.Problem(cp.Minimize(cp.trace(X)), cons), X
+
+
+def test_max_violation_is_the_worst_eigenvalue_excess():
+    prob, X = _lmi_problem()
+    prob.solve(solver=cp.CLARABEL)
+    assert max_violation(prob) <= 1e-8
+    X.value = np.eye(2) * 0.5  # X >> I violated by 0.5
+    assert abs(max_violation(prob) - 0.5) < 1e-9
+    X.value = np.array([[1.0, 0.0], [0.0, 1.0]])  # Lyapunov LMI: A'X + XA = [[-2, 2], [2, -6]], feasible
+    lam = np.linalg.eigvalsh(np.array([[-2.0, 2.0], [2.0, -6.0]])).max()
+    assert max_violation(prob) == 0.0 and lam < -1e-6
+
+
+def _info(status, feasible, viol):
+    return SolveInfo(status, "clarabel", 30, 1.0, 0.1, 1.1, 10, "", viol, feasible)
+
+
+def test_a_feasible_inaccurate_point_is_not_retried_an_infeasible_one_is():
+    calls = []
+
+    def run_ok(s):
+        calls.append(s.name)
+        return PFTCStep("sequential", cp.OPTIMAL_INACCURATE, 0.9,
+                        _info(cp.OPTIMAL_INACCURATE, True, 0.1 * FEASIBLE_SHARE * 1e-6), values={})
+
+    attempts = with_retries(run_ok, SynthesisSettings(), retry=True)
+    assert len(attempts) == 1 and calls == ["clarabel"] and pftc.decisive(attempts[0])
+
+    calls.clear()
+
+    def run_bad(s):
+        calls.append(s.name)
+        ok = len(calls) > 1
+        st = cp.OPTIMAL if ok else cp.OPTIMAL_INACCURATE
+        return PFTCStep("sequential", st, 0.9, _info(st, ok, 0.0 if ok else 1e-3), values={})
+
+    attempts = with_retries(run_bad, SynthesisSettings(), retry=True)
+    assert [a.kind for a in attempts] == ["sequential", "sequential (retry: cvxopt)"]
+    assert not pftc.decisive(attempts[0]) and pick(attempts) is attempts[1]
+
+
+def test_solve_problem_marks_feasibility_against_half_the_margin():
+    from wtftc.lpv.synthesis import BuiltProblem, solve_problem
+
+    prob, X = _lmi_problem()
+    built = BuiltProblem(prob, None, None, [], 0)
+    info = solve_problem(built, SynthesisSettings())
+    assert info.status == cp.OPTIMAL and info.feasible and info.certified_point
+    assert info.violation <= FEASIBLE_SHARE * SynthesisSettings().margin
+
+
+def test_clarabel_defaults_and_override():
+    _, opts = _solver_args(SynthesisSettings())
+    assert opts["chordal_decomposition_enable"] is False and opts["equilibrate_enable"] is False
+    _, opts = _solver_args(SynthesisSettings(options={"chordal_decomposition_enable": True}))
+    assert opts["chordal_decomposition_enable"] is True
