@@ -232,8 +232,8 @@ def simulate(
         A scenario name (``fault15``), YAML path or config object.
     controller : str, pathlib.Path or controller config
         ``aftc``, ``pftc``, ``reference``, ... or a config object. An LPV
-        controller is synthesised first if it is not in the cache (about
-        half a minute; as ``wtftc simulate`` does).
+        controller is synthesised first if it is not in the cache (about a
+        minute for an AFTC, a few minutes for a PFTC; as ``wtftc simulate`` does).
     duration : float, optional
         Simulated time [s] (default: the study's, else the scenario's).
     seed : int

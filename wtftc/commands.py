@@ -93,6 +93,20 @@ def synthesis_names(spec: str) -> list[str]:
     return out
 
 
+def synthesis_time_hint(cfg) -> str:
+    """What a fresh synthesis of the LPV config ``cfg`` costs, in words, from its number of SDP solves.
+
+    Measured on the 2-core CI machine (docs/lpv.md, Synthesis time): one solve takes about 10 s
+    (a convex-concave PFTC step about 25 s), the verification about 25 s."""
+    passive = getattr(cfg, "passive", None)
+    if getattr(cfg, "fault_tolerance", "active") != "passive" or passive is None:
+        return "about a minute (2 SDP solves, then the verification)"
+    if passive.method == "two_step":
+        return "one to two minutes (about 5 SDP solves, then the verification)"
+    n = 7 + passive.refine_iterations
+    return f"a few minutes (up to {n} SDP solves of 10-30 s each, then the verification)"
+
+
 def synthesize_targets(names: list[str], *, root: Path, force: bool = False, progress=None,
                        turbine=None) -> Iterator[str]:
     """Synthesise (or reuse) each named controller for ``turbine`` (None: :func:`default_turbine`) under
@@ -105,8 +119,7 @@ def synthesize_targets(names: list[str], *, root: Path, force: bool = False, pro
         if getattr(cfg, "type", None) != "lpv":
             yield f"{name}: not an LPV controller (type {cfg.type}); skipped"
             continue
-        yield (f"{name}: checking the cache; a fresh synthesis with verification takes "
-               "about half a minute")
+        yield f"{name}: checking the cache; a fresh synthesis with verification takes {synthesis_time_hint(cfg)}"
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             step_line = None if progress is None else (

@@ -682,8 +682,14 @@ class PFTCResult:
 
     @property
     def ok(self) -> bool:
-        """True when the final solve is ``optimal`` (``optimal_inaccurate`` needs the independent check)."""
-        return self.status == cp.OPTIMAL and self.values is not None
+        """True when the final solve is ``optimal``, or ``optimal_inaccurate`` with a point feasible to
+        half the margin (:func:`decisive`: the bound holds on feasibility). Anything else needs the
+        independent check."""
+        if self.values is None:
+            return False
+        if self.status == cp.OPTIMAL:
+            return True
+        return any(st.values is self.values and decisive(st) for st in self.steps)
 
     @property
     def has_solution(self) -> bool:
@@ -927,7 +933,8 @@ VERDICTS = ("certified", "infeasible", "inconclusive", "numerical")
 def verdict(res: PFTCResult, gamma_f: float) -> str:
     """Classify one reliable design at ``gamma_f`` against the spec gamma(D_f) = gamma_f, gamma_n <= gamma_f.
 
-    - ``certified``: the final solve is ``optimal`` and gamma_n <= gamma_f (the
+    - ``certified``: the final solve is ``optimal`` (or its point is feasible to half the
+      margin, :attr:`PFTCResult.ok`) and gamma_n <= gamma_f (the
       fault-free end at least as good as the faulty one, as in the paper);
     - ``infeasible``: proven: a lower bound on gamma_n (the convex relaxation, or
       a necessary condition (20)/(21), solved ``optimal``) is above gamma_f, or

@@ -43,7 +43,7 @@ FORMAT_VERSION = 2  # 2: content_sha256 covers the attributes too
 #: The sources that shape a controller's matrices: the model, the settings, the SDPs and the
 #: plant data. Not the independent check (lpv/verify.py), the services (cache.py, commands.py)
 #: or this module (its file layout is FORMAT_VERSION, part of the key): editing those must not
-#: re-run a half-minute synthesis that would give the same numbers.
+#: re-run a synthesis of minutes that would give the same numbers.
 _SOURCES = ("lpv/model.py", "lpv/settings.py", "lpv/synthesis.py", "lpv/pftc.py", "lpv/design.py", "lpv/realize.py",
             "turbine", "params.py", "data")
 
