@@ -34,6 +34,7 @@ from wtftc.control.interface import (
 )
 from wtftc.control.lpv_runtime import (
     H_EXPLICIT,
+    H_SCRATCH,
     N_S_EXTRA,
     S_LATCH,
     S_V_OFF,
@@ -41,6 +42,7 @@ from wtftc.control.lpv_runtime import (
     discretize_nb,
     lpv_params,
     lpv_step,
+    scratch_len,
     tustin_at,
     tustin_matrices,
 )
@@ -127,11 +129,14 @@ def test_tustin_s_form_matches_the_explicit_realisation(theta):
         np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-10 * np.abs(w).max(), err_msg=name)
 
 
-def _step(params, ys_omega_g, explicit, scale=1.0):
+def _step(params, ys_omega_g, explicit, scale=1.0, scratch=False):
     p = params.copy()
     p[H_EXPLICIT] = 1.0 if explicit else 0.0
     n = int(p[0])
-    state = np.zeros(n + N_S_EXTRA)
+    state = np.zeros(n + N_S_EXTRA + (scratch_len(n) if scratch else 0))
+    if scratch:  # the work area at the end of the state, as the factory packs it (issue 17)
+        p[H_SCRATCH] = n + N_S_EXTRA
+        state[n + N_S_EXTRA :] = np.nan  # stale contents must never be read
     state[:n] = scale * np.linspace(-0.2, 0.3, n)
     state[n + S_V_OFF] = 21.0
     y = np.zeros(N_Y)
@@ -162,3 +167,15 @@ def test_the_one_solve_step_matches_the_explicit_step(omega_g, scale, branch):
     assert took == branch  # each case exercises the branch it names
     np.testing.assert_allclose(u, u_ref, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(s, s_ref, rtol=1e-9, atol=1e-9 * np.abs(s_ref).max())
+
+
+@pytest.mark.parametrize("omega_g, scale", [(162.3, 1.0), (175.0, 1.0), (150.0, 1.0), (161.9, -3.0)])
+def test_the_work_area_in_the_state_gives_the_same_step_bit_for_bit(omega_g, scale):
+    """Issue 17: the S-form step in the state's work area (the kernel's case, no allocation per sample)
+    equals the step with a fresh work area exactly, in every branch; the work area starts as NaN."""
+    ctrl = _random_controller()
+    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0)
+    u_ref, s_ref = _step(params, omega_g, explicit=False, scale=scale)
+    u, s = _step(params, omega_g, explicit=False, scale=scale, scratch=True)
+    assert np.array_equal(u, u_ref)
+    assert np.array_equal(s[: s_ref.size], s_ref)

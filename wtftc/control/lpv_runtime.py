@@ -19,7 +19,9 @@ At every sample (100 Hz):
    quadratic in theta, its coefficient blocks are packed once
    (:func:`tustin_coefficients`), and a sample is one solve
    z = S^-1 (x_c + (h/2) B_c y_s): u_s = Q z + D_c y_s, x_c+ = 2 M' z - x_c
-   (:func:`tustin_at`). ZOH, and Tustin with ``explicit_realization`` (the
+   (:func:`tustin_at`). The sums over the monomials run element by element on
+   slices (so the loops vectorise; same operations in the same order, bit-identical
+   to the block-by-block form) in the state's work area, with no allocation per sample. ZOH, and Tustin with ``explicit_realization`` (the
    kept pre-issue-17 reference, ``H_EXPLICIT``), build (24) explicitly
    (:func:`controller_at`, :func:`discretize_nb`); ``tests/test_realize_twins.py``
    pins all of them to :mod:`wtftc.lpv.realize`;
@@ -58,7 +60,8 @@ Parameter vector layout (``params``, float64): a header of ``N_HEADER`` entries 
     Q (6, 1 x n), B_c (3, n x 3), D_c (3, 1 x 3) on the monomials 1, t0, t1, t0^2, t0 t1, t1^2.
 
 State vector: [x_c (n), beta_ref_prev, v_off, theta_f, partial-load latch (0/1), wind estimator state, fault estimator
-state, diagnosis-error state]. ``theta_f`` (index n + S_THETA_F, also ``spec.info["theta_f_index"]``) is
+state, diagnosis-error state, work area of the S-form step (:func:`scratch_len`, at ``H_SCRATCH``; its contents are
+rewritten before they are read at every sample: the step allocates nothing, issue 17)]. ``theta_f`` (index n + S_THETA_F, also ``spec.info["theta_f_index"]``) is
 the fault parameter the controller scheduled on at the last sample [rad^2/s^2], after the
 diagnosis error and the clip: the kernel does not record it, so tests read it from the state.
 """
@@ -123,7 +126,8 @@ H_DIAG_STATE = 34  # offset of the diagnosis-error state (in ``state``)
 H_DIAG_STATE_LEN = 35  # its length
 H_TUSTIN = 36  # offset of the Tustin S-form coefficient blocks (issue 17, :func:`tustin_coefficients`)
 H_EXPLICIT = 37  # 1: Tustin from the explicit (24) at every sample, the pre-issue-17 reference (bench, tests)
-N_HEADER = 38
+H_SCRATCH = 38  # offset of the per-sample work area in ``state`` (0: none, lpv_step allocates; :func:`scratch_len`)
+N_HEADER = 39
 
 # --- state layout after the controller state x_c (index n + S_*)
 S_BETA_REF = 0  # the last collective beta_ref [rad]
@@ -300,46 +304,6 @@ def tustin_coefficients(X, Y, Ah, Bh, Ch, Dh, A, B2, C2) -> list[list[np.ndarray
 
 
 @nb.njit(cache=True)
-def _poly_at(params, off, r, c, nmono, mono, out):
-    """out = sum_k mono[k]*block_k over ``nmono`` (r x c) blocks at ``off``; returns the next offset."""
-    for i in range(r):
-        for j in range(c):
-            out[i, j] = params[off + i * c + j]
-    for k in range(1, nmono):
-        o = off + k * r * c
-        w = mono[k]
-        for i in range(r):
-            for j in range(c):
-                out[i, j] += w * params[o + i * c + j]
-    return off + nmono * r * c
-
-
-@nb.njit(cache=True)
-def _lu_factor(a, piv):
-    """In-place LU factorisation with partial pivoting of the square ``a`` (row swaps in ``piv``)."""
-    n = a.shape[0]
-    for k in range(n):
-        p = k
-        big = abs(a[k, k])
-        for i in range(k + 1, n):
-            if abs(a[i, k]) > big:
-                big = abs(a[i, k])
-                p = i
-        piv[k] = p
-        if p != k:
-            for j in range(n):
-                tmp = a[k, j]
-                a[k, j] = a[p, j]
-                a[p, j] = tmp
-        d = a[k, k]
-        for i in range(k + 1, n):
-            a[i, k] /= d
-            f = a[i, k]
-            for j in range(k + 1, n):
-                a[i, j] -= f * a[k, j]
-
-
-@nb.njit(cache=True)
 def _lu_solve(lu, piv, b):
     """Solve with the factors of :func:`_lu_factor`; ``b`` is overwritten with the solution."""
     n = lu.shape[0]
@@ -362,39 +326,184 @@ def _lu_solve(lu, piv, b):
 
 
 @nb.njit(cache=True)
+def scratch_len(n):
+    """Length of the per-sample work area of :func:`lpv_step` for a controller of order n [-].
+
+    Layout (flat, float64): monomials (6), M' (n x n), S (n x n, then its LU factors), Q (n),
+    B_c (n x 3), D_c (3), pivots (n, stored as floats), y_s (3), x_c (n), z (n), x_c+ (n).
+    """
+    return N_MONO + 2 * n * n + n + n * _NY + _NY + n + _NY + 3 * n
+
+
+@nb.njit(cache=True)
+def _w_offsets(n):
+    """Offsets in the work area: (M', S, Q, B_c, D_c, pivots, y_s, x_c, z, x_c+)."""
+    o_mp = N_MONO
+    o_s = o_mp + n * n
+    o_q = o_s + n * n
+    o_bc = o_q + n
+    o_dc = o_bc + n * _NY
+    o_piv = o_dc + _NY
+    o_ys = o_piv + n
+    o_xc = o_ys + _NY
+    o_z = o_xc + n
+    o_xn = o_z + n
+    return o_mp, o_s, o_q, o_bc, o_dc, o_piv, o_ys, o_xc, o_z, o_xn
+
+
+@nb.njit(cache=True)
+def _poly3(params, off, m, w, o_out):
+    """w[o_out:o_out+m] = B0 + t0 B1 + t1 B2 for the 3 blocks of m entries at ``off`` (mono = w[0:6]).
+
+    The sums are those of a block-by-block accumulation, in the same order (bit-identical), but
+    element by element on slices (indices provably >= 0) so that the loop vectorises. Returns the
+    next offset."""
+    m1 = w[1]
+    m2 = w[2]
+    b0 = params[off : off + m]
+    b1 = params[off + m : off + 2 * m]
+    b2 = params[off + 2 * m : off + 3 * m]
+    out = w[o_out : o_out + m]
+    for e in range(m):
+        acc = b0[e]
+        acc += m1 * b1[e]
+        acc += m2 * b2[e]
+        out[e] = acc
+    return off + 3 * m
+
+
+@nb.njit(cache=True)
+def _poly6(params, off, m, w, o_out):
+    """w[o_out:o_out+m] = sum_k mono[k] B_k over the N_MONO blocks at ``off`` (as :func:`_poly3`)."""
+    m1 = w[1]
+    m2 = w[2]
+    m3 = w[3]
+    m4 = w[4]
+    m5 = w[5]
+    b0 = params[off : off + m]
+    b1 = params[off + m : off + 2 * m]
+    b2 = params[off + 2 * m : off + 3 * m]
+    b3 = params[off + 3 * m : off + 4 * m]
+    b4 = params[off + 4 * m : off + 5 * m]
+    b5 = params[off + 5 * m : off + 6 * m]
+    out = w[o_out : o_out + m]
+    for e in range(m):
+        acc = b0[e]
+        acc += m1 * b1[e]
+        acc += m2 * b2[e]
+        acc += m3 * b3[e]
+        acc += m4 * b4[e]
+        acc += m5 * b5[e]
+        out[e] = acc
+    return off + 6 * m
+
+
+@nb.njit(cache=True)
+def _lu_factor_flat(w, o, n, o_piv):
+    """:func:`_lu_factor` on the n x n block of ``w`` at ``o`` (row-major); pivots at ``o_piv`` (floats).
+
+    Same operations in the same order as :func:`_lu_factor`, on views (indices provably >= 0:
+    no negative-index wraparound in the loops)."""
+    a = w[o : o + n * n].reshape((n, n))
+    piv = w[o_piv : o_piv + n]
+    for k in range(n):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                p = i
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                tmp = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = tmp
+        d = a[k, k]
+        for i in range(k + 1, n):
+            a[i, k] /= d
+            f = a[i, k]
+            for j in range(k + 1, n):
+                a[i, j] -= f * a[k, j]
+
+
+@nb.njit(cache=True)
+def _lu_solve_flat(w, o, n, o_piv, b, ob):
+    """:func:`_lu_solve` with the factors of :func:`_lu_factor_flat`; b[ob:ob+n] is overwritten."""
+    lu = w[o : o + n * n].reshape((n, n))
+    piv = w[o_piv : o_piv + n]
+    x = b[ob : ob + n]
+    for k in range(n):
+        p = int(piv[k])
+        if p != k:
+            tmp = x[k]
+            x[k] = x[p]
+            x[p] = tmp
+    for i in range(n):
+        s = x[i]
+        for j in range(i):
+            s -= lu[i, j] * x[j]
+        x[i] = s
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for j in range(i + 1, n):
+            s -= lu[i, j] * x[j]
+        x[i] = s / lu[i, i]
+
+
+@nb.njit(cache=True)
+def _tustin_fill(params, t0, t1, h, w):
+    """The S form at normalised theta into the work area ``w`` (:func:`scratch_len`): M', S = M' -
+    (h/2) P(theta) factored in place, Q, B_c, D_c, pivots. No allocation (issue 17)."""
+    n = int(params[H_N])
+    nn = n * n
+    off = int(params[H_TUSTIN])
+    o_mp, o_s, o_q, o_bc, o_dc, o_piv, _, _, _, _ = _w_offsets(n)
+    w[0] = 1.0
+    w[1] = t0
+    w[2] = t1
+    w[3] = t0 * t0
+    w[4] = t0 * t1
+    w[5] = t1 * t1
+    off = _poly3(params, off, nn, w, o_mp)
+    off = _poly6(params, off, nn, w, o_s)  # P(theta) for now
+    off = _poly6(params, off, n, w, o_q)
+    off = _poly3(params, off, n * _NY, w, o_bc)
+    off = _poly3(params, off, _NY, w, o_dc)
+    hh = 0.5 * h
+    mp = w[o_mp : o_mp + nn]
+    sm = w[o_s : o_s + nn]
+    for e in range(nn):
+        sm[e] = mp[e] - hh * sm[e]
+    _lu_factor_flat(w, o_s, n, o_piv)
+
+
+@nb.njit(cache=True)
 def tustin_at(params, t0, t1, h):
     """The Tustin-discretised controller at normalised theta in the S form (issue 17).
 
     Returns (S factored in place, pivots, M', Q, B_c, D_c) at theta, from the
     coefficient blocks of :func:`tustin_coefficients`; S = M' - (h/2) P(theta).
-    Pinned to :func:`controller_at` + :func:`discretize_nb` by ``tests/test_realize_twins.py``.
+    The arrays are views of a fresh work area filled by :func:`_tustin_fill`, the
+    step :func:`lpv_step` runs. Pinned to :func:`controller_at` +
+    :func:`discretize_nb` by ``tests/test_realize_twins.py``.
     """
     n = int(params[H_N])
-    off = int(params[H_TUSTIN])
-    mono = np.empty(N_MONO)
-    mono[0] = 1.0
-    mono[1] = t0
-    mono[2] = t1
-    mono[3] = t0 * t0
-    mono[4] = t0 * t1
-    mono[5] = t1 * t1
-    Mp = np.empty((n, n))
-    S = np.empty((n, n))
-    Q = np.empty((1, n))
-    Bc = np.empty((n, _NY))
-    Dc = np.empty((1, _NY))
-    off = _poly_at(params, off, n, n, 3, mono, Mp)
-    off = _poly_at(params, off, n, n, N_MONO, mono, S)  # P(theta) for now
-    off = _poly_at(params, off, 1, n, N_MONO, mono, Q)
-    off = _poly_at(params, off, n, _NY, 3, mono, Bc)
-    off = _poly_at(params, off, 1, _NY, 3, mono, Dc)
-    hh = 0.5 * h
-    for i in range(n):
-        for j in range(n):
-            S[i, j] = Mp[i, j] - hh * S[i, j]
+    w = np.zeros(scratch_len(n))
+    _tustin_fill(params, t0, t1, h, w)
+    return _tustin_views(w, n)
+
+
+@nb.njit(cache=True)
+def _tustin_views(w, n):
+    """(LU of S, pivots (int64 copy), M', Q, B_c, D_c) as 2-d views of a filled work area."""
+    o_mp, o_s, o_q, o_bc, o_dc, o_piv, _, _, _, _ = _w_offsets(n)
     piv = np.empty(n, dtype=np.int64)
-    _lu_factor(S, piv)
-    return S, piv, Mp, Q, Bc, Dc
+    for k in range(n):
+        piv[k] = int(w[o_piv + k])
+    return (w[o_s : o_s + n * n].reshape((n, n)), piv, w[o_mp : o_mp + n * n].reshape((n, n)),
+            w[o_q : o_q + n].reshape((1, n)), w[o_bc : o_bc + n * _NY].reshape((n, _NY)),
+            w[o_dc : o_dc + _NY].reshape((1, _NY)))
 
 
 @nb.njit(cache=True)
@@ -419,29 +528,48 @@ def tustin_matrices(lu, piv, Mp, Q, Bc, Dc, h):
 
 
 @nb.njit(cache=True)
-def _tustin_update(lu, piv, Mp, Q, Bc, Dc, h, xc, ys):
-    """One Tustin sample in the S form: (z, u_s, x_c+) with z = S^-1 (x_c + (h/2) B_c y_s)."""
-    n = xc.shape[0]
-    ny = ys.shape[0]
-    z = np.empty(n)
+def _tustin_update(w, n, h):
+    """One Tustin sample in the S form on the work area (:func:`_tustin_fill` done, y_s and x_c in place):
+    z = S^-1 (x_c + (h/2) B_c y_s), x_c+ = 2 M' z - x_c into ``w``; returns u_s = Q z + D_c y_s."""
+    o_mp, o_s, o_q, o_bc, o_dc, o_piv, o_ys, o_xc, o_z, o_xn = _w_offsets(n)
+    bc = w[o_bc : o_bc + n * _NY].reshape((n, _NY))
+    ys = w[o_ys : o_ys + _NY]
+    xc = w[o_xc : o_xc + n]
+    z = w[o_z : o_z + n]
     for i in range(n):
         acc = 0.0
-        for j in range(ny):
-            acc += Bc[i, j] * ys[j]
+        for j in range(_NY):
+            acc += bc[i, j] * ys[j]
         z[i] = xc[i] + (0.5 * h) * acc
-    _lu_solve(lu, piv, z)
+    _lu_solve_flat(w, o_s, n, o_piv, w, o_z)
+    q = w[o_q : o_q + n]
+    dc = w[o_dc : o_dc + _NY]
     us = 0.0
     for i in range(n):
-        us += Q[0, i] * z[i]
-    for j in range(ny):
-        us += Dc[0, j] * ys[j]
-    xn = np.empty(n)
+        us += q[i] * z[i]
+    for j in range(_NY):
+        us += dc[j] * ys[j]
+    mp = w[o_mp : o_mp + n * n].reshape((n, n))
+    xn = w[o_xn : o_xn + n]
     for i in range(n):
         acc = 0.0
         for j in range(n):
-            acc += Mp[i, j] * z[j]
+            acc += mp[i, j] * z[j]
         xn[i] = 2.0 * acc - xc[i]
-    return z, us, xn
+    return us
+
+
+@nb.njit(cache=True)
+def _s_output(w, n, o_v):
+    """C_d v = Q S^-1 v for v = w[o_v:o_v+n], solved in the z slot of the work area (z is overwritten)."""
+    _, o_s, o_q, _, _, o_piv, _, _, o_z, _ = _w_offsets(n)
+    for i in range(n):
+        w[o_z + i] = w[o_v + i]
+    _lu_solve_flat(w, o_s, n, o_piv, w, o_z)
+    acc = 0.0
+    for i in range(n):
+        acc += w[o_q + i] * w[o_z + i]
+    return acc
 
 
 @nb.njit(cache=True)
@@ -480,8 +608,10 @@ def lpv_step(t, y, state, params, u):
     # 2. controller at theta, discretised: Tustin in the S form (one solve per sample, issue 17),
     # ZOH from the explicit (24)
     tustin = int(params[H_DISCRETIZATION]) == 0 and params[H_EXPLICIT] < 0.5
-    if tustin:
-        lu, piv, Mp, Q, Bc, Dc = tustin_at(params, t0, t1, h)
+    if tustin:  # the work area: at the end of the state (factory), else a fresh one (tests)
+        so = int(params[H_SCRATCH])
+        w = state[so : so + scratch_len(n)] if so > 0 else np.zeros(scratch_len(n))
+        _tustin_fill(params, t0, t1, h, w)
     else:
         Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
         Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, int(params[H_DISCRETIZATION]))
@@ -493,14 +623,23 @@ def lpv_step(t, y, state, params, u):
     elif tau == 0.0:
         state[n + S_V_OFF] = v
     b_op = interp(state[n + S_V_OFF], tv, tb)
-    ys = np.empty(_NY)
-    ys[0] = (y[Y_OMEGA_G] - params[H_OMEGA_G_NOM]) / params[H_T_Y]
-    ys[1] = (y[Y_OMEGA_R] - params[H_OMEGA_R_NOM]) / params[H_T_Y + 1]
-    ys[2] = ((y[Y_BETA1] + y[Y_BETA2] + y[Y_BETA3]) / 3.0 - b_op) / params[H_T_Y + 2]
-    xc = state[:n].copy()
-    if tustin:  # z = S^-1 (x + (h/2) B_c y): u = Q z + D_c y, x+ = 2 M' z - x (loops: no BLAS call per sample)
-        z, us, xn = _tustin_update(lu, piv, Mp, Q, Bc, Dc, h, xc, ys)
+    ys0 = (y[Y_OMEGA_G] - params[H_OMEGA_G_NOM]) / params[H_T_Y]
+    ys1 = (y[Y_OMEGA_R] - params[H_OMEGA_R_NOM]) / params[H_T_Y + 1]
+    ys2 = ((y[Y_BETA1] + y[Y_BETA2] + y[Y_BETA3]) / 3.0 - b_op) / params[H_T_Y + 2]
+    if tustin:  # z = S^-1 (x + (h/2) B_c y): u = Q z + D_c y, x+ = 2 M' z - x (loops, no allocation)
+        _, _, _, _, _, _, o_ys, o_xc, _, o_xn = _w_offsets(n)
+        w[o_ys] = ys0
+        w[o_ys + 1] = ys1
+        w[o_ys + 2] = ys2
+        for i in range(n):
+            w[o_xc + i] = state[i]
+        us = _tustin_update(w, n, h)
     else:
+        ys = np.empty(_NY)
+        ys[0] = ys0
+        ys[1] = ys1
+        ys[2] = ys2
+        xc = state[:n].copy()
         us = (Cd @ xc)[0] + (Dd @ ys)[0]
         xn = Ad @ xc + Bd @ ys
     # 4. output; anti-windup by conditional update: the controller state is held while the
@@ -517,25 +656,31 @@ def lpv_step(t, y, state, params, u):
         state[ip] = 1.0
     else:
         state[ip] = 0.0
-    if state[ip] > 0.5:
-        if tustin:
-            Ad, Bd, Cd, Dd = tustin_matrices(lu, piv, Mp, Q, Bc, Dc, h)
-        state[:n] = _tracking_state(Ad, Bd, Cd, Dd, ys, (params[H_BETA_MIN] - b_op) / params[H_T_U])
-    elif clipped == br:
-        state[:n] = xn
+    u_t = (params[H_BETA_MIN] - b_op) / params[H_T_U]
+    if tustin:
+        if state[ip] > 0.5:
+            lu, piv, Mp, Q, Bc_, Dc_ = _tustin_views(w, n)
+            Ad_, Bd_, Cd_, Dd_ = tustin_matrices(lu, piv, Mp, Q, Bc_, Dc_, h)
+            state[:n] = _tracking_state(Ad_, Bd_, Cd_, Dd_, w[o_ys : o_ys + _NY], u_t)
+        elif clipped == br:
+            for i in range(n):
+                state[i] = w[o_xn + i]
+        else:  # C_d v = Q S^-1 v
+            un = _s_output(w, n, o_xn)
+            uc = _s_output(w, n, o_xc)
+            if (br > clipped and un < uc) or (br < clipped and un > uc):
+                for i in range(n):
+                    state[i] = w[o_xn + i]  # moves back toward the admissible range
     else:
-        if tustin:  # C_d v = Q S^-1 v
-            wn_ = xn.copy()
-            _lu_solve(lu, piv, wn_)
-            wc_ = xc.copy()
-            _lu_solve(lu, piv, wc_)
-            un = (Q @ wn_)[0]
-            uc = (Q @ wc_)[0]
+        if state[ip] > 0.5:
+            state[:n] = _tracking_state(Ad, Bd, Cd, Dd, ys, u_t)
+        elif clipped == br:
+            state[:n] = xn
         else:
             un = (Cd @ xn)[0]
             uc = (Cd @ xc)[0]
-        if (br > clipped and un < uc) or (br < clipped and un > uc):
-            state[:n] = xn  # moves back toward the admissible range
+            if (br > clipped and un < uc) or (br < clipped and un > uc):
+                state[:n] = xn  # moves back toward the admissible range
     br = clipped
     state[n + S_BETA_REF] = br
     u[0] = br
@@ -633,4 +778,5 @@ def lpv_params(
     h[H_TAU_OFFSET] = offset_time_constant
     h[H_TUSTIN] = off_t
     h[H_EXPLICIT] = float(explicit_realization)
+    h[H_SCRATCH] = 0.0  # the factory appends the work area to the state and sets it
     return np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp, dp, tus]).astype(np.float64), n

@@ -131,6 +131,10 @@ def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> Co
         params[lr.H_DIAG_STATE], params[lr.H_DIAG_STATE_LEN] = off, ds.size
         parts.append(ds)
         off += ds.size
+    # the per-sample work area of the S-form step (issue 17: no allocation per sample)
+    params[lr.H_SCRATCH] = off
+    parts.append(np.zeros(lr.scratch_len(n)))
+    off += lr.scratch_len(n)
     state0 = np.concatenate([np.asarray(x, float) for x in parts])
     return ControllerSpec(
         name=cfg.name, kind=KIND_LPV, params=params, state0=state0,
