@@ -399,3 +399,17 @@ def test_follows_incipient_ramp_in_the_simulator(method):
     est = _offline(tb, r, FaultEstimatorSettings(method=method))
     assert ramp_lag(r.t, est, r.theta_f_true) < 60.0
     assert abs(np.mean(est[r.t > 4500]) - THHA) < 0.05 * THHA
+
+
+@pytest.mark.parametrize("blades", ["joint", "per_blade"])
+def test_the_kept_weights_are_the_exponentials_of_the_log_weights(blades):
+    """Issue 17: the step keeps the posterior weights themselves (the estimate reads them: one exp per
+    model and sample) next to the log-weights; the two stay the same weights, renormalised."""
+    t, u, _, bm, th = simulate_case(lambda t: np.full_like(t, 0.5), 50.0, seed=3)
+    s = FaultEstimatorSettings(grid="alpha", n_models=9, probability_floor=1e-4, blades=blades)
+    est, st, p = estimate(bm, u, s)
+    w = fault_estimator_weights(st, p)
+    kept = st[-w.size :].reshape(w.shape)
+    np.testing.assert_allclose(kept, w, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(kept.sum(axis=1), 1.0, rtol=1e-13)
+    assert np.ptp(kept) > 0.1  # the bank has learnt: the check compares non-uniform weights

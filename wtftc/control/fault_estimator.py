@@ -286,8 +286,9 @@ def fault_estimator_state0(params: np.ndarray) -> np.ndarray:
 
     Layout: ``[k, hold_1, hold_2, hold_3, theta_hat, u buffer (m+2)``, then
     for ``mm`` the filter states (M models x 3 blades x [beta, beta_dot]) and
-    the log-weights (1 or 3 sets of M, uniform prior) and scratch space
-    (6 + 3 M); for ``ekf`` the state
+    the log-weights (1 or 3 sets of M, uniform prior), scratch space
+    (6 + 3 M) and the weights themselves (1 or 3 sets of M: the estimate reads
+    them, so a sample costs M exponentials, not 2 M + M logs); for ``ekf`` the state
     (7) and its covariance (7 x 7). The filters are initialised from the
     first measurement (k = 0).
     """
@@ -295,8 +296,9 @@ def fault_estimator_state0(params: np.ndarray) -> np.ndarray:
     xo, wo, nw = _layout(params)
     if int(params[_P_METHOD]) == METHOD_MM:
         m = int(params[_P_M])
-        st = np.zeros(wo + nw * m + 6 + 3 * m)  # + scratch
+        st = np.zeros(wo + nw * m + 6 + 3 * m + nw * m)  # + scratch + linear weights
         st[wo : wo + nw * m] = -math.log(m)
+        st[wo + nw * m + 6 + 3 * m :] = 1.0 / m
         st[_S_EST] = float(np.mean(params[_HEADER :: _STRIDE][:m]))
     else:
         st = np.zeros(wo + 49)
@@ -355,31 +357,36 @@ def _mm_step(y, state, params, u_a, u_b, learn, first):
     for b in range(6):
         state[so + b] = 0.0
     lo_ = so + 6
+    # views (indices provably >= 0: no negative-index wraparound in the loops, issue 17)
+    xs = state[xo : xo + 6 * m]
+    pb = params[_HEADER : _HEADER + _STRIDE * m]
+    sc = state[so : so + 6]
+    ll = state[lo_ : lo_ + 3 * m]
     for i in range(m):
-        o = _HEADER + _STRIDE * i
+        o = _STRIDE * i
         for b in range(3):
-            j = xo + 6 * i + 2 * b
-            x0 = state[j]
-            x1 = state[j + 1]
-            p0 = params[o + 1] * x0 + params[o + 2] * x1 + params[o + 5] * u_a + params[o + 7] * u_b
-            p1 = params[o + 3] * x0 + params[o + 4] * x1 + params[o + 6] * u_a + params[o + 8] * u_b
-            if abs(p1) > state[so + b]:
-                state[so + b] = abs(p1)
-            state[j] = p0
-            state[j + 1] = p1
+            j = 6 * i + 2 * b
+            x0 = xs[j]
+            x1 = xs[j + 1]
+            p0 = pb[o + 1] * x0 + pb[o + 2] * x1 + pb[o + 5] * u_a + pb[o + 7] * u_b
+            p1 = pb[o + 3] * x0 + pb[o + 4] * x1 + pb[o + 6] * u_a + pb[o + 8] * u_b
+            if abs(p1) > sc[b]:
+                sc[b] = abs(p1)
+            xs[j] = p0
+            xs[j + 1] = p1
     for b in range(3):
-        blk = _blocked(b, state[xo + 2 * b], state[so + b], u_b, params, state)
-        state[so + 3 + b] = 1.0 if (learn and not blk) else 0.0
+        blk = _blocked(b, xs[2 * b], sc[b], u_b, params, state)
+        sc[3 + b] = 1.0 if (learn and not blk) else 0.0
     for i in range(m):
-        o = _HEADER + _STRIDE * i
-        k0 = params[o + 9]
-        k1 = params[o + 10]
-        sv = params[o + 11]
-        log_sv = params[o + 12]
+        o = _STRIDE * i
+        k0 = pb[o + 9]
+        k1 = pb[o + 10]
+        sv = pb[o + 11]
+        log_sv = pb[o + 12]
         for b in range(3):
-            j = xo + 6 * i + 2 * b
-            p0 = state[j]
-            p1 = state[j + 1]
+            j = 6 * i + 2 * b
+            p0 = xs[j]
+            p1 = xs[j + 1]
             # the plant saturates: clip the prediction to the rate and range limits
             if p1 > lim:
                 p1 = lim
@@ -390,10 +397,12 @@ def _mm_step(y, state, params, u_a, u_b, learn, first):
             elif p0 < bmin:
                 p0 = bmin
             e = y[3 + b] - p0  # innovation
-            state[j] = p0 + k0 * e
-            state[j + 1] = p1 + k1 * e
-            state[lo_ + 3 * i + b] = -0.5 * (e * e / sv + log_sv) if state[so + 3 + b] > 0.5 else 0.0
+            xs[j] = p0 + k0 * e
+            xs[j + 1] = p1 + k1 * e
+            ll[3 * i + b] = -0.5 * (e * e / sv + log_sv) if sc[3 + b] > 0.5 else 0.0
     nw = 3 if perblade else 1
+    lw = so + 6 + 3 * m  # the linear weights (for the estimate), after the scratch space
+    log_floor = math.log(params[_P_FLOOR])
     for w in range(nw):
         any_use = False
         for b in range(3):
@@ -401,42 +410,52 @@ def _mm_step(y, state, params, u_a, u_b, learn, first):
                 any_use = True
         if not any_use:
             continue
-        base = wo + w * m
+        lg = state[wo + w * m : wo + (w + 1) * m]  # log-weights
+        ex = state[lw + w * m : lw + (w + 1) * m]
         mx = -1e300
         for i in range(m):
             if perblade:
-                acc = state[lo_ + 3 * i + w]
+                acc = ll[3 * i + w]
             else:
-                acc = state[lo_ + 3 * i] + state[lo_ + 3 * i + 1] + state[lo_ + 3 * i + 2]
-            state[base + i] += acc
-            if state[base + i] > mx:
-                mx = state[base + i]
+                acc = ll[3 * i] + ll[3 * i + 1] + ll[3 * i + 2]
+            lg[i] += acc
+            if lg[i] > mx:
+                mx = lg[i]
+        # normalise (log-sum-exp), floor, renormalise: one exp per model and three logs per sample
+        # (issue 17; the weights exp(lg - lse) are the e_i/tot of the same exponentials)
         tot = 0.0
         for i in range(m):
-            tot += math.exp(state[base + i] - mx)
-        lse = mx + math.log(tot)
+            ex[i] = math.exp(lg[i] - mx)
+            tot += ex[i]
+        log_tot = math.log(tot)
         floor = params[_P_FLOOR]
-        tot = 0.0
+        tot2 = 0.0
         for i in range(m):
-            p = math.exp(state[base + i] - lse)
+            p = ex[i] / tot
             if p < floor:
                 p = floor
-            state[base + i] = p
-            tot += p
+                lg[i] = log_floor
+            else:
+                lg[i] = lg[i] - mx - log_tot
+            ex[i] = p
+            tot2 += p
+        log_tot2 = math.log(tot2)
         for i in range(m):
-            state[base + i] = math.log(state[base + i] / tot)
+            lg[i] -= log_tot2
+            ex[i] /= tot2
 
 
 @nb.njit(cache=True)
 def _mm_estimate(state, params):
+    """Posterior mean of theta_f over the bank(s), from the linear weights that :func:`_mm_step` keeps."""
     m = int(params[_P_M])
     nbuf = int(params[_P_DM]) + 2
-    wo = _S_BUF + nbuf + 6 * m
     nw = 3 if params[_P_PERBLADE] > 0.5 else 1
+    lw = _S_BUF + nbuf + 6 * m + nw * m + 6 + 3 * m
     est = 0.0
     for w in range(nw):
         for i in range(m):
-            est += math.exp(state[wo + w * m + i]) * params[_HEADER + _STRIDE * i]
+            est += state[lw + w * m + i] * params[_HEADER + _STRIDE * i]
     return est / nw
 
 
