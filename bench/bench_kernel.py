@@ -5,6 +5,9 @@
 - ``kernel 5000 s PI``: kernel time of one 5000 s run with the reference PI
   (full plant: turbulence, shear, shadow, tower, noise), after a warm-up run;
   median of N; ratio = real-time factor (simulated s per kernel s).
+- ``kernel 5000 s PI vs reference`` (issue 17): the same runs in fresh processes,
+  this checkout against the code of :data:`bench._reference.REF_COMMIT`, measured in
+  this run; ratio = reference/today; target <= 0.3 s.
 - ``solve_ivp reference``: the same model and inputs integrated by
   :func:`wtftc.sim.reference.reference_simulate`, timed on a shorter span and
   scaled to 5000 s (its cost is linear in the span: one restart per sample);
@@ -22,6 +25,7 @@ import sys
 import time
 
 N_KERNEL = 3
+TARGET_PI_S = 0.3  # issue 17 (issue 3: 0.5 s)
 REF_SPAN = 20.0
 N_COLD = 3
 
@@ -71,9 +75,16 @@ def run() -> list[dict]:
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-c", code], check=True)
         cold.append(time.perf_counter() - t0)
+    from bench._reference import REF_COMMIT, ROOT, reference_tree, row, timed
+
+    today = timed(ROOT, "pi", N_KERNEL)
+    ref_run = timed(reference_tree(), "pi", N_KERNEL)
+    side = row("kernel 5000 s PI vs reference (fresh processes)", N_KERNEL, today, ref_run, TARGET_PI_S,
+               f"reference {REF_COMMIT[:7]}")
     return [
+        side,
         {"what": "kernel 5000 s PI (kernel time)", "n": N_KERNEL, "median_s": k, "ratio": sc.duration / k,
-         "note": f"real-time factor; CPU time {k_cpu:.3f} s; whole call {w:.3f} s; target <= 0.5 s"},
+         "note": f"real-time factor; CPU time {k_cpu:.3f} s; whole call {w:.3f} s; issue 3 target <= 0.5 s"},
         {"what": f"solve_ivp reference (timed {REF_SPAN:g} s, scaled to 5000 s)", "n": 1, "median_s": ref_5000,
          "ratio": ref_5000 / k,
          "note": f"ratio = reference/kernel; same {REF_SPAN:g} s span: {ref.wall_time / k_span:.0f}x; target >= 200x"},

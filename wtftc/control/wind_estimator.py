@@ -265,18 +265,23 @@ def wind_estimator_step(y, state, params):
     ad = params[_H:_OFF_B].reshape((4, 4))
     bd = params[_OFF_B:_OFF_K]
     kg = params[_OFF_K:_OFF_SURF].reshape((4, 2))
-    # predict with the previous torque sample (zero-order hold)
-    xp = np.empty(4)
-    for i in range(4):
-        acc = bd[i] * state[4]
-        for j in range(4):
-            acc += ad[i, j] * state[j]
-        xp[i] = acc
+    # predict with the previous torque sample (zero-order hold); scalars, no allocation (issue 17)
+    xp0 = bd[0] * state[4]
+    xp1 = bd[1] * state[4]
+    xp2 = bd[2] * state[4]
+    xp3 = bd[3] * state[4]
+    for j in range(4):
+        xp0 += ad[0, j] * state[j]
+        xp1 += ad[1, j] * state[j]
+        xp2 += ad[2, j] * state[j]
+        xp3 += ad[3, j] * state[j]
     # correct with measured omega_r, omega_g
-    e0 = y[Y_OMEGA_R] - xp[0]
-    e1 = y[Y_OMEGA_G] - xp[1]
-    for i in range(4):
-        state[i] = xp[i] + kg[i, 0] * e0 + kg[i, 1] * e1
+    e0 = y[Y_OMEGA_R] - xp0
+    e1 = y[Y_OMEGA_G] - xp1
+    state[0] = xp0 + kg[0, 0] * e0 + kg[0, 1] * e1
+    state[1] = xp1 + kg[1, 0] * e0 + kg[1, 1] * e1
+    state[2] = xp2 + kg[2, 0] * e0 + kg[2, 1] * e1
+    state[3] = xp3 + kg[3, 0] * e0 + kg[3, 1] * e1
     state[4] = y[Y_T_G]
     beta_m = (y[Y_BETA1] + y[Y_BETA2] + y[Y_BETA3]) / 3.0
     if math.isnan(state[6]):
