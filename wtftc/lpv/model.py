@@ -64,8 +64,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wtftc.lpv.plant import AffinePlant
 from wtftc.lpv.settings import LPVScaling, LPVScheduling, LPVWeights
-from wtftc.lpv.synthesis import AffinePlant
 from wtftc.params import Turbine
 from wtftc.turbine.drivetrain import drive_train_matrices
 from wtftc.turbine.operating_point import operating_point

@@ -51,7 +51,6 @@ References
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -60,6 +59,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
+from wtftc.lpv.plant import AffinePlant, vertices
 from wtftc.lpv.settings import LPVLyapunov, LPVSolver
 
 __all__ = [
@@ -85,102 +85,6 @@ __all__ = [
 ]
 
 # --------------------------------------------------------------------------- plant
-
-
-@dataclass(frozen=True)
-class AffinePlant:
-    """The generalised plant (11) in synthesis coordinates.
-
-    Parameters
-    ----------
-    A0, B1_0, B2, C1_0, C2, D11_0, D12, D21 : numpy.ndarray
-        Constant parts. B2, C2, D12, D21 are constant by construction; D22 = 0.
-    A_theta, B1_theta, C1_theta, D11_theta : tuple of numpy.ndarray
-        Coefficients of the measured (normalised) parameters theta_i.
-    A_delta : tuple of numpy.ndarray
-        Coefficients of the unmeasured parameters Delta_j (empty for the AFTC).
-    theta_box, theta_rate, delta_box : tuple of (float, float)
-        Boxes of theta, theta_dot and Delta in normalised units.
-    """
-
-    A0: np.ndarray
-    B1_0: np.ndarray
-    B2: np.ndarray
-    C1_0: np.ndarray
-    C2: np.ndarray
-    D11_0: np.ndarray
-    D12: np.ndarray
-    D21: np.ndarray
-    A_theta: tuple[np.ndarray, ...] = ()
-    B1_theta: tuple[np.ndarray, ...] = ()
-    C1_theta: tuple[np.ndarray, ...] = ()
-    D11_theta: tuple[np.ndarray, ...] = ()
-    A_delta: tuple[np.ndarray, ...] = ()
-    theta_box: tuple[tuple[float, float], ...] = ()
-    theta_rate: tuple[tuple[float, float], ...] = ()
-    delta_box: tuple[tuple[float, float], ...] = ()
-
-    def __post_init__(self) -> None:
-        k = len(self.theta_box)
-        for name in ("A_theta", "B1_theta", "C1_theta", "D11_theta", "theta_rate"):
-            if len(getattr(self, name)) != k:
-                raise ValueError(f"AffinePlant.{name} needs {k} entries (one per measured parameter)")
-        if len(self.A_delta) != len(self.delta_box):
-            raise ValueError("AffinePlant.A_delta and delta_box need one entry per unmeasured parameter")
-        n = self.A0.shape[0]
-        if self.B2.shape[0] != n or self.C2.shape[1] != n:
-            raise ValueError("inconsistent plant dimensions")
-
-    @property
-    def n(self) -> int:
-        """Number of states."""
-        return self.A0.shape[0]
-
-    @property
-    def nw(self) -> int:
-        """Number of disturbance inputs w."""
-        return self.B1_0.shape[1]
-
-    @property
-    def nu(self) -> int:
-        """Number of control inputs u."""
-        return self.B2.shape[1]
-
-    @property
-    def nz(self) -> int:
-        """Number of performance outputs z."""
-        return self.C1_0.shape[0]
-
-    @property
-    def ny(self) -> int:
-        """Number of measurements y."""
-        return self.C2.shape[0]
-
-    @property
-    def n_theta(self) -> int:
-        """Number of measured parameters."""
-        return len(self.theta_box)
-
-    @property
-    def n_delta(self) -> int:
-        """Number of unmeasured parameters."""
-        return len(self.delta_box)
-
-    def A(self, theta: Sequence[float], delta: Sequence[float] = ()) -> np.ndarray:
-        """A(theta, Delta) (12) [-]."""
-        out = self.A0 + sum((t * Ai for t, Ai in zip(theta, self.A_theta, strict=True)), 0.0 * self.A0)
-        for d, Aj in zip(delta, self.A_delta, strict=True):
-            out = out + d * Aj
-        return out
-
-    def matrices(self, theta: Sequence[float], delta: Sequence[float] = ()) -> tuple[np.ndarray, ...]:
-        """Frozen ``(A, B1, B2, C1, C2, D11, D12, D21)`` at (theta, Delta), (11)."""
-        if len(delta) == 0 and self.n_delta:
-            delta = (0.0,) * self.n_delta
-        B1 = self.B1_0 + sum((t * M for t, M in zip(theta, self.B1_theta, strict=True)), 0.0 * self.B1_0)
-        C1 = self.C1_0 + sum((t * M for t, M in zip(theta, self.C1_theta, strict=True)), 0.0 * self.C1_0)
-        D11 = self.D11_0 + sum((t * M for t, M in zip(theta, self.D11_theta, strict=True)), 0.0 * self.D11_0)
-        return self.A(theta, delta), B1, self.B2, C1, self.C2, D11, self.D12, self.D21
 
 
 # --------------------------------------------------------------------------- settings
@@ -507,11 +411,6 @@ def theta_squared_coefficient(
 
 def _sym(F):
     return 0.5 * (F + F.T)
-
-
-def vertices(box: Sequence[tuple[float, float]]) -> list[tuple[float, ...]]:
-    """All corners of a box (a single empty corner for an empty box)."""
-    return list(itertools.product(*[sorted(set(b)) for b in box]))
 
 
 def _support(expr, scale=(), seed: int = 0) -> np.ndarray:
