@@ -115,3 +115,78 @@ def test_tune_cli_prints_gains_and_margins():
     bad = CliRunner().invoke(app, ["tune", "--controller", "aftc"])
     assert bad.exit_code == 2 and "not a PI controller" in bad.stderr
 
+
+
+# --------------------------------------------------------------------------- stored tunings (issue 17)
+
+
+def _as_json(res) -> str:
+    import dataclasses
+    import json
+
+    return json.dumps(dataclasses.asdict(res), sort_keys=True)  # NaN/inf spelled out: comparable
+
+
+@pytest.fixture
+def fresh(monkeypatch):
+    """An empty per-process cache and a spy on the tuning itself (counts the calls, returns REF)."""
+    import wtftc.control.pi_tuning as pt
+
+    monkeypatch.setattr(pt, "_CACHE", {})
+    calls = []
+
+    def spy(cfg, turbine, surface):
+        calls.append(turbine)
+        return REF
+
+    return pt, calls, spy
+
+
+def test_stored_tuning_reads_back_bit_identical(tmp_path, fresh, monkeypatch):
+    pt, calls, spy = fresh
+    cfg = load_controller("reference")
+    first = pt.pi_gains(cfg, TURBINE, SURFACE, cache_dir=tmp_path)  # tunes (the real rule) and stores
+    assert _as_json(first) == _as_json(REF)
+    (stored,) = tmp_path.glob("*.json")
+    assert stored.stem == pt.tuning_key(cfg, TURBINE, SURFACE)
+    monkeypatch.setattr(pt, "_CACHE", {})
+    monkeypatch.setattr(pt, "_pi_gains", lambda *a: pytest.fail("re-tuned although the tuning is stored"))
+    again = pt.pi_gains(cfg, TURBINE, SURFACE, cache_dir=tmp_path)
+    assert _as_json(again) == _as_json(REF) and again.kp == REF.kp and again.ki == REF.ki
+
+
+def test_changed_turbine_config_surface_or_code_re_tunes(tmp_path, fresh, monkeypatch):
+    pt, calls, spy = fresh
+    monkeypatch.setattr(pt, "_pi_gains", spy)
+    cfg = load_controller("reference")
+    pt.pi_gains(cfg, TURBINE, SURFACE, cache_dir=tmp_path)
+    assert len(calls) == 1
+    monkeypatch.setattr(pt, "_CACHE", {})
+    pt.pi_gains(cfg, TURBINE, SURFACE, cache_dir=tmp_path)  # stored: no new tuning
+    assert len(calls) == 1
+    slower = TURBINE.model_copy(update={"pitch": TURBINE.pitch.model_copy(update={"delay": 2 * TURBINE.pitch.delay})})
+    pt.pi_gains(cfg, slower, SURFACE, cache_dir=tmp_path)
+    assert len(calls) == 2 and calls[-1] is slower
+    tighter = cfg.model_copy(update={"tuning": cfg.tuning.model_copy(update={"gain_margin_db": 7.0})})
+    pt.pi_gains(tighter, TURBINE, SURFACE, cache_dir=tmp_path)
+    assert len(calls) == 3
+    other = type(SURFACE)(packed=SURFACE.packed * (1 + 1e-12), lambda_range=SURFACE.lambda_range,
+                          beta_range=SURFACE.beta_range, name=SURFACE.name)
+    pt.pi_gains(cfg, TURBINE, other, cache_dir=tmp_path)
+    assert len(calls) == 4
+    monkeypatch.setattr(pt, "_CACHE", {})
+    monkeypatch.setattr(pt, "_code_digest", lambda: "edited pi_tuning.py")
+    pt.pi_gains(cfg, TURBINE, SURFACE, cache_dir=tmp_path)
+    assert len(calls) == 5
+    assert len(list(tmp_path.glob("*.json"))) == 5
+
+
+def test_unreadable_stored_tuning_is_recomputed(tmp_path, fresh, monkeypatch):
+    pt, calls, spy = fresh
+    monkeypatch.setattr(pt, "_pi_gains", spy)
+    cfg = load_controller("reference")
+    path = tmp_path / f"{pt.tuning_key(cfg, TURBINE, SURFACE)}.json"
+    path.write_text('{"format": 1, "key": "truncated')
+    res = pt.pi_gains(cfg, TURBINE, SURFACE, cache_dir=tmp_path)
+    assert len(calls) == 1 and _as_json(res) == _as_json(REF)
+    assert _as_json(pt._read_cached(tmp_path, path.stem)) == _as_json(REF)  # rewritten

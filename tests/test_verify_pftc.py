@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import shutil
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -103,3 +107,86 @@ def test_passive_delta_term_is_in_the_checked_19a(pftc_file, monkeypatch):
     monkeypatch.setattr(V, "_lmi19a_numpy", lambda P, sol, th, thd, g, A_lin=None: orig(P, sol, th, thd, g, None))
     rep = verify_file(path, n_grid=5, tightness=False)
     assert not _check(rep, "lmi19a")["passed"]
+
+
+def test_reduced_tightness_equals_the_full_relaxation(pftc_file):
+    """The tightness re-solve with each relaxation matrix on its coefficient's support (the default)
+    reaches the optimum of the full N x N relaxation (the reference, ``reduce=False``), and is smaller."""
+    import wtftc.lpv.verify as V
+    from wtftc.lpv.controller import load_controller
+
+    path, res = pftc_file
+    ctrl = load_controller(path)
+    g = float(ctrl.attrs["gamma_opt"]) * (1 - 1e-3)
+    t_red, st_red = V._tightness(ctrl, g, "clarabel", {})
+    t_full, st_full = V._tightness(ctrl, g, "clarabel", {}, reduce=False)
+    assert st_red.startswith("optimal") and st_full.startswith("optimal")
+    assert t_red == pytest.approx(t_full, rel=1e-4, abs=1e-7)
+
+
+def test_relaxation_support_of_the_theta_squared_coefficient():
+    """F_ii with X constant lives on the Y rows (and the z rows when C1 depends on theta)."""
+    from wtftc.lpv.verify import lmi_19c, relaxation_support
+
+    rng = np.random.default_rng(1)
+    n, nw, nz = 3, 2, 2
+    Yi = rng.standard_normal((n, n))
+    Ai, B1i = rng.standard_normal((n, n)), rng.standard_normal((n, nw))
+    F = lmi_19c(np.zeros((n, n)), Yi + Yi.T, Ai, B1i, np.zeros((nz, n)), nw, nz)
+    assert relaxation_support(F).tolist() == [3, 4, 5]
+    F = lmi_19c(np.zeros((n, n)), Yi + Yi.T, Ai, B1i, np.ones((nz, n)), nw, nz)
+    assert relaxation_support(F).tolist() == [3, 4, 5, 8, 9]
+    Xi = rng.standard_normal((n, n))
+    F = lmi_19c(Xi + Xi.T, np.zeros((n, n)), Ai, B1i, np.ones((nz, n)), nw, nz)
+    assert relaxation_support(F).tolist() == [0, 1, 2, 6, 7]
+
+
+def test_tightness_fails_when_the_stored_gamma_opt_is_not_the_optimum(pftc_file, tmp_path):
+    """A file claiming gamma_opt 5 % above what the LMIs reach: the re-solve finds margin there."""
+    path, _ = pftc_file
+    high = tmp_path / "high.h5"
+    shutil.copy(path, high)
+    with h5py.File(high, "r+") as f:
+        f.attrs["gamma_opt"] = 1.05 * float(f.attrs["gamma_opt"])
+        f.attrs["content_sha256"] = store._digest(f)  # a deliberate edit: re-sign it
+    rep = verify_file(high, n_grid=2, tightness=True)
+    c = _check(rep, "tightness")
+    assert not c["passed"] and c["value"] > float(rep["tolerances"]["margin"]) and not rep["passed"]
+
+
+def test_cached_simulate_path_does_not_import_cvxpy(pftc_file, tmp_path):
+    """A re-run of a stored study, and building an LPV controller from a stored file, import no SDP code.
+
+    The small PFTC file doubles as a stored controller: copied into the cache of a fresh
+    results root under its key, ``pftc`` is a cache hit there (no synthesis). The study itself
+    (the reference PI, 2 s) is run once, then re-run: every case is stored, the PI's tuning too.
+    """
+    path, _ = pftc_file
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}  # this checkout's wtftc
+    with h5py.File(path, "r") as f:
+        key = str(f.attrs["cache_key"])
+    cache = tmp_path / "results" / "controllers" / "cache"
+    cache.mkdir(parents=True)
+    shutil.copy(path, cache / f"{key}.h5")
+    (tmp_path / "mini.yaml").write_text(
+        "name: mini\nturbine: sloth2010\ncontrollers: [reference]\nscenarios: [nominal7]\nseeds: 1\n"
+        "root_seed: 2010\nduration: 2.0\nnormalize: {controller: reference, scenario: nominal7}\n"
+        "secondary_normalize: null\ndecimation: 10\noutput_dir: results/mini\n")
+    first = subprocess.run([sys.executable, "-m", "wtftc.cli", "simulate", "--study", "mini.yaml", "-j", "1"],
+                           capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert first.returncode == 0, first.stderr[-2000:]
+    code = (
+        "import sys\nfrom pathlib import Path\nfrom wtftc import cli\n"
+        "try:\n    cli.app(['simulate', '--study', 'mini.yaml', '-j', '1'], standalone_mode=False)\n"
+        "except SystemExit as e:\n    assert not e.code, e.code\n"
+        "from wtftc.config import default_turbine, load_controller, load_scenario\n"
+        "from wtftc.sim.factory import build_controller\n"
+        "spec = build_controller(load_controller('pftc'), default_turbine(), load_scenario('nominal7'), root=Path('.'))\n"
+        "assert spec.name == 'pftc'\n"
+        "print('SDP:', sorted(m for m in ('cvxpy', 'clarabel', 'wtftc.lpv.synthesis', 'wtftc.lpv.design')"
+        " if m in sys.modules))\n"
+    )
+    again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert "1 already done" in again.stderr + again.stdout, again.stderr[-2000:]
+    assert "SDP: []" in again.stdout, again.stdout

@@ -34,8 +34,6 @@ import h5py
 
 from wtftc.config import load_turbine, name_problem
 from wtftc.errors import ConfigError
-from wtftc.lpv import design as lpv_design
-from wtftc.lpv.design import SynthesisFailed
 from wtftc.lpv.store import (
     FORMAT_VERSION,
     CacheError,
@@ -229,6 +227,11 @@ def ensure_controller(cfg, turbine, *, root: Path, force: bool = False, verify_f
         elif not entry.exists():
             note(f"synthesising {cfg.name} for turbine '{turbine_tag(turbine)}': no cache entry for this "
                  f"config, turbine and code version (key {key})")
+        # the SDP modules (and cvxpy, ~2 s to import) only when a synthesis runs: a cache hit,
+        # as on every simulate of stored controllers, does without them (issue 17)
+        from wtftc.lpv import design as lpv_design
+        from wtftc.lpv.design import SynthesisFailed
+
         design = lpv_design.design_controller(cfg, turbine, load_surface(turbine.aerodynamics), progress=progress)
         made_for = built_for(cfg, turbine)
         report = None

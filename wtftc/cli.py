@@ -453,7 +453,7 @@ def tune(
     from wtftc.commands import tuning_report
 
     _err("wtftc: linearising the loop at each wind and searching the gains (a few seconds)")
-    for name, res in tuning_report(_split(controller), turbine):
+    for name, res in tuning_report(_split(controller), turbine, root=Path.cwd()):
         w = res.worst
         typer.echo(f"{name}: Kp = {res.kp:.4f} deg/(rad/s), Ki = {res.ki:.4f} deg/(rad/s)/s")
         typer.echo(f"  rule: {res.rule}")

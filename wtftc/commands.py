@@ -24,7 +24,7 @@ from wtftc.config import (
     load_turbine,
     synthesis_config,
 )
-from wtftc.control.pi_tuning import TuningResult, pi_gains
+from wtftc.control.pi_tuning import TuningResult, pi_gains, tuning_cache_dir
 from wtftc.errors import ConfigError
 from wtftc.lpv.store import CacheWarning
 from wtftc.lpv.verify import format_report, verify_file
@@ -125,8 +125,12 @@ def synthesize_targets(names: list[str], *, root: Path, force: bool = False, pro
             yield f"{name}: up to date -> {res.path} (entry {res.entry.name})"
 
 
-def tuning_report(names: list[str] | None = None, turbine_name: str = "sloth2010") -> list[tuple[str, TuningResult]]:
+def tuning_report(names: list[str] | None = None, turbine_name: str = "sloth2010", *,
+                  root: Path | None = None) -> list[tuple[str, TuningResult]]:
     """The gains and margins of reference-type controllers by name (default: every one on the search path).
+
+    ``root``: the results root whose stored tunings are used and filled
+    (:func:`wtftc.control.pi_tuning.tuning_cache_dir`); None: tune in this process only.
 
     Raises ConfigError for an unknown name or a controller that is not a PI (type 'reference').
     """
@@ -147,7 +151,8 @@ def tuning_report(names: list[str] | None = None, turbine_name: str = "sloth2010
             cfgs.append((n, c))
         if bad:
             raise ConfigError(bad)
-    return [(n, pi_gains(c, turbine, surface)) for n, c in cfgs]
+    cache = None if root is None else tuning_cache_dir(root)
+    return [(n, pi_gains(c, turbine, surface, cache_dir=cache)) for n, c in cfgs]
 
 
 def passive_config(name: str):

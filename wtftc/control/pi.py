@@ -174,7 +174,7 @@ def gain_schedule(
     return beta, ref / dtdb
 
 
-def reference_pi_from_config(cfg, turbine, surface, *, initial_wind: float) -> ControllerSpec:
+def reference_pi_from_config(cfg, turbine, surface, *, initial_wind: float, tuning_cache=None) -> ControllerSpec:
     """The reference PI of a :class:`wtftc.config.ReferenceControllerConfig`.
 
     Parameters
@@ -188,6 +188,8 @@ def reference_pi_from_config(cfg, turbine, surface, *, initial_wind: float) -> C
     surface : wtftc.turbine.aero.CpSurface
     initial_wind : float
         Mean wind at t = 0 [m/s]; the integrator starts at its steady pitch.
+    tuning_cache : pathlib.Path, optional
+        Folder of stored tunings (:func:`wtftc.control.pi_tuning.pi_gains`); None: per process only.
     """
     from wtftc.turbine.operating_point import operating_point
 
@@ -207,7 +209,7 @@ def reference_pi_from_config(cfg, turbine, surface, *, initial_wind: float) -> C
                                winds=np.linspace(lo, hi, n + 1))
     from wtftc.control.pi_tuning import pi_gains
 
-    tuned = pi_gains(cfg, turbine, surface)  # the rule's gains (or the fixed ones) and their margins
+    tuned = pi_gains(cfg, turbine, surface, cache_dir=tuning_cache)  # the rule's gains (or the fixed ones) and their margins
     p = turbine.pitch
     spec = reference_pi(
         kp=tuned.kp,

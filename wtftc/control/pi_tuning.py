@@ -46,9 +46,15 @@ against python-control.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import hashlib
+import json
 import math
+import os
+import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import brentq
@@ -56,7 +62,8 @@ from scipy.optimize import brentq
 from wtftc.params import Turbine
 
 __all__ = ["PlantLoop", "LoopMargins", "TuningResult", "plant_loop", "loop_margins", "tune_reference_pi",
-           "schedule_factor_at", "pade", "pi_gains", "margins_table"]
+           "schedule_factor_at", "pade", "pi_gains", "margins_table", "tuning_key", "tuning_cache_dir",
+           "TUNING_SOURCES"]
 
 _W = np.logspace(-3, 3, 6001)  # frequency grid of the sweep [rad/s]
 
@@ -363,20 +370,87 @@ def margins_table(
     return out
 
 
-def pi_gains(cfg, turbine: Turbine, surface) -> TuningResult:
+def pi_gains(cfg, turbine: Turbine, surface, *, cache_dir: Path | None = None) -> TuningResult:
     """The gains of a :class:`wtftc.config.ReferenceControllerConfig` and their margins.
 
     ``tuning.rule: margins``: computed by :func:`tune_reference_pi`; ``fixed``:
     ``kp``, ``ki`` as given, with the same margins (worst over the rule's winds
-    at its air content, and the report table). Cached per process.
+    at its air content, and the report table). Cached per process, and in
+    ``cache_dir`` if given (one JSON file per :func:`tuning_key`, which changes
+    with the config, the turbine, the Cp/Ct surface's data and the code the
+    result depends on; the stored floats read back bit-identical). An unreadable
+    or foreign file there is recomputed and rewritten.
     """
-    key = (cfg.model_dump_json(exclude={"name"}), turbine.model_dump_json(), id(surface))
+    key = tuning_key(cfg, turbine, surface)
     if key not in _CACHE:
-        _CACHE[key] = _pi_gains(cfg, turbine, surface)
+        res = _read_cached(cache_dir, key) if cache_dir is not None else None
+        if res is None:
+            res = _pi_gains(cfg, turbine, surface)
+            if cache_dir is not None:
+                _write_cached(cache_dir, key, res)
+        _CACHE[key] = res
     return _CACHE[key]
 
 
-_CACHE: dict[tuple[str, str, int], TuningResult] = {}
+_CACHE: dict[str, TuningResult] = {}
+
+
+def tuning_cache_dir(root: Path) -> Path:
+    """Where :func:`pi_gains` keeps the tunings of results root ``root``: ``results/controllers/tuning``."""
+    return Path(root) / "results" / "controllers" / "tuning"
+
+#: The package files the tuning result depends on (the loop model, the operating point, the
+#: torque law, the pitch model, the parameter classes): an edit there re-tunes.
+TUNING_SOURCES = ("control/pi_tuning.py", "control/torque.py", "lpv/model.py", "lpv/settings.py", "turbine",
+                  "params.py", "discretize.py")
+_TUNING_FORMAT = 1
+
+
+@functools.cache
+def _code_digest() -> str:
+    from wtftc._jit import hash_sources
+
+    h = hashlib.sha256()
+    hash_sources(h, TUNING_SOURCES, suffixes=(".py",))
+    return h.hexdigest()
+
+
+def tuning_key(cfg, turbine: Turbine, surface) -> str:
+    """Content address [hex] of a tuning: config (without its name), turbine, surface data, code."""
+    h = hashlib.sha256()
+    for part in (f"format {_TUNING_FORMAT}", cfg.model_dump_json(exclude={"name"}), turbine.model_dump_json(),
+                 repr((surface.lambda_range, surface.beta_range)), _code_digest()):
+        h.update(part.encode())
+        h.update(b"\0")
+    h.update(np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
+    return h.hexdigest()[:24]
+
+
+def _read_cached(cache_dir: Path, key: str) -> TuningResult | None:
+    try:
+        doc = json.loads((Path(cache_dir) / f"{key}.json").read_text())
+        if doc.get("key") != key or doc.get("format") != _TUNING_FORMAT:
+            return None
+        r = doc["result"]
+        return TuningResult(kp=float(r["kp"]), ki=float(r["ki"]), rule=str(r["rule"]),
+                            worst=LoopMargins(**r["worst"]), binding=str(r["binding"]),
+                            table=[LoopMargins(**m) for m in r["table"]])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _write_cached(cache_dir: Path, key: str, res: TuningResult) -> None:
+    """Atomic write (a temporary file renamed); a folder that cannot be written is no error."""
+    doc = {"format": _TUNING_FORMAT, "key": key, "result": dataclasses.asdict(res)}
+    try:
+        d = Path(cache_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{key}.", suffix=".tmp")
+        with os.fdopen(fd, "w") as fh:
+            json.dump(doc, fh)
+        os.replace(tmp, d / f"{key}.json")
+    except OSError:
+        pass
 
 
 def _pi_gains(cfg, turbine: Turbine, surface) -> TuningResult:

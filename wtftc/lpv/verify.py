@@ -444,8 +444,66 @@ def pole_region(ctrl) -> tuple[float | None, float]:
     return (None if r is None else float(r)), float(settings.get("pole_centre_rad_s", 0.0) or 0.0)
 
 
-def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, str]:
-    """max t with the LMIs at margin t for a fixed gamma (own formulation, the :func:`lmi_19a` builder)."""
+def relaxation_support(F) -> np.ndarray:
+    """Indices of the rows (= columns) of a symmetric matrix with a non-zero entry.
+
+    Used on the theta_i^2 coefficients :func:`lmi_19c` / :func:`lmi_disk_theta2`
+    evaluated in numpy at random values of the decision variables (:func:`_probe`):
+    the closed forms put exact zeros (``np.zeros`` blocks, products with zero plant
+    blocks) where the coefficient vanishes for every value of the variables, and a
+    non-zero polynomial entry is non-zero at random values with probability one.
+    """
+    F = np.asarray(F, dtype=float)
+    return np.flatnonzero(np.any(F != 0.0, axis=1) | np.any(F != 0.0, axis=0))
+
+
+def _probe(v, rng):
+    """A random value of a symmetric decision variable; a fixed (numpy) matrix is itself."""
+    if isinstance(v, np.ndarray):
+        return v
+    r = rng.standard_normal(v.shape)
+    return r + r.T
+
+
+def _relax(cp, G, mode: str, G_probes: list, cons: list):
+    """The multi-convexity treatment of one theta_i^2 coefficient G (a cvxpy expression).
+
+    ``"strict"``: G >= 0. ``"relaxed"``: M >= 0 and G + M >= 0, with M on the rows S where
+    G can be non-zero (:func:`relaxation_support` of the numeric ``G_probes``), returned
+    embedded as E_S*M*E_S' (N x N) for the vertex LMIs; ``S`` = every row when
+    ``G_probes`` is None (the full N x N relaxation). Restricting M to S loses nothing:
+    for any feasible full M, the Schur complement of its rows outside S,
+    M' = E_S*(M_SS - M_SR*M_RR^+*M_RS)*E_S', is again feasible (M' >= 0; G + M' >= 0 is the
+    Schur complement of G + M, G being zero outside S) and M' <= M, so every vertex LMI
+    F + w_i*M + t*I <= 0 still holds with M' (w_i > 0): the same optimum t*.
+    Returns None when nothing is added to the vertex LMIs.
+    """
+    N = G.shape[0]
+    if G_probes is None:
+        S = np.arange(N)
+    else:
+        S = np.unique(np.concatenate([relaxation_support(g) for g in G_probes]))
+    if mode not in ("strict", "relaxed") or S.size == 0:
+        return None  # "none": vertices only; S empty: G = 0, nothing to relax
+    Gs = G[S, :][:, S] if S.size < N else G
+    if mode == "strict":
+        cons.append(Gs >> 0)
+        return None
+    M = cp.Variable((S.size, S.size), symmetric=True)
+    cons += [M >> 0, Gs + M >> 0]
+    if S.size == N:
+        return M
+    E = np.eye(N)[:, S]
+    return E @ M @ E.T
+
+
+def _tightness(ctrl, gamma: float, solver: str, options: dict, *, reduce: bool = True) -> tuple[float, str]:
+    """max t with the LMIs at margin t for a fixed gamma (own formulation, the :func:`lmi_19a` builder).
+
+    ``reduce`` (default): each multi-convexity relaxation matrix lives on the rows where its
+    theta_i^2 coefficient can be non-zero (:func:`_relax`; the same optimum); ``False`` keeps
+    the full N x N matrices, the reference (``tests/test_verify_pftc.py`` pins the two together).
+    """
     import cvxpy as cp
 
     pl = ctrl.plant
@@ -494,21 +552,17 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
     N = 2 * n + nw + nz
     cons = [t <= 1.0]
     mode = a["multiconvexity"]
+    rng = np.random.default_rng(0)  # the support probes (two random points of the variables)
+    probes = [([_probe(v, rng) for v in Xs], [_probe(v, rng) for v in Ys]) for _ in range(2)]
     Ms_by = {}
     for dv in d_corners:
         Ms = Ms_by[dv] = []  # one relaxation per Delta vertex, as in synthesis
         for i in range(k):
             Fii = _sym(lmi_19c(Xs[i], Ys[i], pl.A_theta[i], pl.B1_theta[i], pl.C1_theta[i], nw, nz,
                                a_lin(dv) if passive else None, bmat=cp.bmat))
-            if mode == "strict":
-                cons.append(Fii >> 0)
-                Ms.append(None)
-            elif mode == "relaxed":
-                M = cp.Variable((N, N), symmetric=True)
-                cons += [M >> 0, Fii + M >> 0]
-                Ms.append(M)
-            else:
-                Ms.append(None)
+            Fp = [lmi_19c(px[i], py[i], pl.A_theta[i], pl.B1_theta[i], pl.C1_theta[i], nw, nz,
+                          a_lin(dv) if passive else None) for px, py in probes] if reduce else None
+            Ms.append(_relax(cp, Fii, mode, Fp, cons))
     wts = [(hi - lo) ** 2 / 4 for lo, hi in pl.theta_box]
     radius, centre = pole_region(ctrl)
     Ns_by = {}
@@ -518,15 +572,9 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
             for i in range(k):
                 G = _sym(lmi_disk_theta2(Xs[i], Ys[i], pl.A_theta[i], radius, a_lin(dv) if passive else None,
                                          bmat=cp.bmat))
-                if mode == "strict":
-                    cons.append(G >> 0)
-                    Ns.append(None)
-                elif mode == "relaxed":
-                    Nv = cp.Variable((4 * n, 4 * n), symmetric=True)
-                    cons += [Nv >> 0, G + Nv >> 0]
-                    Ns.append(Nv)
-                else:
-                    Ns.append(None)
+                Gp = [lmi_disk_theta2(px[i], py[i], pl.A_theta[i], radius, a_lin(dv) if passive else None)
+                      for px, py in probes] if reduce else None
+                Ns.append(_relax(cp, G, mode, Gp, cons))
     for th, dv in itertools.product(corners, d_corners):
         P = pl.matrices(th, dv)
         g_v = gamma_vertex(dv)

@@ -37,6 +37,7 @@ from wtftc.control.fault_estimator import fault_estimator_params, fault_estimato
 from wtftc.control.interface import KIND_LPV, ControllerSpec
 from wtftc.control.lpv_runtime import lpv_params
 from wtftc.control.pi import reference_pi_from_config
+from wtftc.control.pi_tuning import tuning_cache_dir
 from wtftc.control.torque import torque_params
 from wtftc.control.wind_estimator import WS_V_HAT, wind_estimator_params, wind_estimator_state0
 from wtftc.errors import ConfigError
@@ -66,7 +67,8 @@ def initial_mean_wind(scenario: Scenario) -> float:
 
 def _build_reference(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> ControllerSpec:
     spec = reference_pi_from_config(
-        cfg, turbine, surface_for(turbine), initial_wind=initial_mean_wind(scenario)
+        cfg, turbine, surface_for(turbine), initial_wind=initial_mean_wind(scenario),
+        tuning_cache=tuning_cache_dir(root),
     )
     spec.info.update({"type": "reference"})
     return spec
