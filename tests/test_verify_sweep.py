@@ -43,3 +43,20 @@ def test_sweep_is_a_lower_bound_on_the_hamiltonian_norm():
     sw = sweep_peak(A, B, C, D)
     lo, hi = hinf_norm(A, B, C, D, lower=sw)
     assert sw <= hi * (1 + 1e-9) and (hi - sw) / hi < 0.02
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_sweep_bracket_gives_the_same_certified_bounds(seed):
+    """hinf_norm started from the sweep's bracket: a valid (lower, upper) pair, within rtol of the
+    bisection from scratch, and its upper level really has no Hamiltonian crossing."""
+    from wtftc.lpv.verify import _has_imag_eig, balance
+
+    rng = np.random.default_rng(100 + seed)
+    A, B, C, D = random_stable(rng, 9, 3, 2)
+    ref_lo, ref_hi = hinf_norm(A, B, C, D)
+    sw = sweep_peak(A, B, C, D)
+    lo, hi = hinf_norm(A, B, C, D, lower=sw)
+    assert lo <= hi and hi - lo <= 1e-6 * hi
+    assert max(lo, ref_lo) <= min(hi, ref_hi) * (1 + 1e-9)  # the two brackets overlap
+    assert not _has_imag_eig(*balance(A, B, C), D, hi)
+    assert hinf_norm(A, B, C, D, lower=0.5 * sw)[1] == pytest.approx(ref_hi, rel=2e-6)  # a poor bound: fallback

@@ -100,6 +100,8 @@ COND_LIMIT = 1e6
 #: package when it is importable.
 _DEFAULT_TOL_FEAS = {"clarabel": ("tol_feas", 1e-8), "cvxopt": ("feastol", 1e-7)}
 
+#: First upper candidate of :func:`hinf_norm` above a sweep lower bound [-, relative].
+_SWEEP_BRACKET = 1e-4
 #: ``progress(stage, done, total)``: stage ``"grid"`` (grid points) or ``"tightness"`` (0/1).
 Progress = Callable[[str, int, int], None]
 
@@ -154,6 +156,12 @@ def hinf_norm(A, B, C, D, rtol: float = 1e-6, lower: float = 0.0) -> tuple[float
 
     The realisation is balanced first: the LPV controller's coordinates (M^-T) can be
     badly scaled, which spoils the Hamiltonian's eigenvalues otherwise.
+
+    With a ``lower`` bound from a dense frequency sweep (within a few 1e-5 of the norm
+    on the verified loops), the first upper candidate is lower*(1 + 1e-4): when the
+    Hamiltonian has no imaginary-axis eigenvalue there, the bisection starts from that
+    bracket (about 7 Hamiltonian tests instead of 20); otherwise from 2*lower as without
+    it. Either way ``upper`` is a level with no crossing and upper - lower <= rtol*upper.
     """
     A, B, C = balance(A, B, C)
     lo = float(np.linalg.svd(D, compute_uv=False).max()) if D.size else 0.0
@@ -162,6 +170,15 @@ def hinf_norm(A, B, C, D, rtol: float = 1e-6, lower: float = 0.0) -> tuple[float
     for w in (0.0, 1e-2, 1e-1, 1.0, 10.0, 100.0):
         G = C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B) + D
         lo = max(lo, float(np.linalg.svd(G, compute_uv=False).max()))
+    if lower > 0.0 and lo > 0.0 and not _has_imag_eig(A, B, C, D, lo * (1.0 + _SWEEP_BRACKET)):
+        hi = lo * (1.0 + _SWEEP_BRACKET)
+        while hi - lo > rtol * hi:
+            mid = 0.5 * (lo + hi)
+            if _has_imag_eig(A, B, C, D, mid):
+                lo = mid
+            else:
+                hi = mid
+        return lo, hi
     hi = max(2.0 * lo, 1e-12)
     for _ in range(200):
         if not _has_imag_eig(A, B, C, D, hi):
