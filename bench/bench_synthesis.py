@@ -1,15 +1,25 @@
-"""AFTC synthesis wall time (target <= 15 s), compile vs solve, problem size.
+"""AFTC synthesis wall time (target <= 15 s), compile vs solve, problem size; verification time.
 
 Builds the model from ``configs/controllers/aftc.yaml`` and solves Theorem 2
 once with the configured solver (no conditioning re-solve, no verification),
 and once with the second solver (CVXOPT) side by side, so the ratio is
 measured in one run.
+
+``verify_rows`` (issue 17): ``wtftc verify`` of the stored AFTC file
+(``results/controllers/aftc.h5``, 15 x 15 grid, tightness included), today's
+code beside the code before issue 17's verify work (commit 4c435fc), kept as
+references and measured in the same run: the tightness re-solve with full
+N x N relaxation matrices (``reduce=False``) and the H-infinity bisection from
+scratch (``bench/_verify_reference.py``). One more row times the batched
+``sweep_peak`` against the frequency-by-frequency loop it replaced (the
+issue's 5.2 s) on the same 225 closed loops.
 """
 
 from __future__ import annotations
 
 import time
 import warnings
+from pathlib import Path
 
 
 def _one(cfg, tb, surf, solver):
@@ -47,7 +57,88 @@ def run() -> list[dict]:
                      f"{info.compile_time:.2f} s, solver {info.solve_time:.2f} s, iters {info.iterations}; "
                      f"{info.n_scalar_variables} scalar vars; {built.n_lmi} LMIs of sizes {sizes}; target <= 15 s"),
         })
-    return rows + pftc_rows()
+    return rows + pftc_rows() + verify_rows()
+
+
+AFTC_FILE = Path(__file__).resolve().parent.parent / "results" / "controllers" / "aftc.h5"
+
+
+def _verify_split(path: Path, *, reference: bool) -> dict:
+    """Wall times [s] of the grid checks and the tightness re-solve (today's code or the references)."""
+    import functools
+    import json
+
+    import wtftc.lpv.verify as V
+    from bench._verify_reference import hinf_norm_from_scratch
+    from wtftc.lpv.controller import load_controller
+
+    saved = V.hinf_norm
+    if reference:
+        V.hinf_norm = hinf_norm_from_scratch
+    try:
+        t0 = time.perf_counter()
+        rep = V.verify_file(path, tightness=False)
+        t_grid = time.perf_counter() - t0
+    finally:
+        V.hinf_norm = saved
+    ctrl = load_controller(path)
+    g_t = float(ctrl.attrs.get("gamma_opt", ctrl.gamma)) * (1 - 1e-3)
+    fn = functools.partial(V._tightness, reduce=not reference)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tstar, status = fn(ctrl, g_t, str(ctrl.attrs["solver"]), json.loads(ctrl.attrs.get("solver_options", "{}")))
+    t_tight = time.perf_counter() - t0
+    return {"grid": t_grid, "tightness": t_tight, "total": t_grid + t_tight, "tstar": tstar, "status": status,
+            "passed": rep["passed"], "hinf": max(r["hinf"] for r in rep["points"])}
+
+
+def verify_rows(path: Path = AFTC_FILE) -> list[dict]:
+    """Rows: verify today vs the kept references, same file, same run (ratio = reference/today)."""
+    if not path.exists():
+        return [{"what": "verify aftc.h5", "n": "", "median_s": "", "ratio": "",
+                 "note": f"skipped: {path} missing (wtftc synthesize --controller aftc)"}]
+    ref = _verify_split(path, reference=True)
+    new = _verify_split(path, reference=False)
+    rows = []
+    for part in ("grid", "tightness", "total"):
+        rows.append({
+            "what": f"verify aftc {part}" + (" (15 x 15 grid + tightness)" if part == "total" else ""),
+            "n": 1, "median_s": new[part], "ratio": ref[part] / new[part],
+            "note": f"reference {ref[part]:.2f} s" + (
+                f"; t* {new['tstar']:.3g} ({new['status']}) vs full relaxation {ref['tstar']:.3g} ({ref['status']})"
+                if part == "tightness" else
+                f"; max hinf {new['hinf']:.7g} vs {ref['hinf']:.7g}, passed {new['passed']}/{ref['passed']}"
+                if part == "grid" else "; reference: previous hinf_norm and full N x N relaxations"),
+        })
+    return rows + [_sweep_row(path)]
+
+
+def _sweep_row(path: Path) -> dict:
+    """Batched sweep_peak vs the frequency-by-frequency loop on the 225 frozen closed loops of the file."""
+    import itertools
+
+    import numpy as np
+
+    from bench._verify_reference import sweep_peak_loop
+    from wtftc.lpv.controller import load_controller
+    from wtftc.lpv.verify import closed_loop, sweep_peak
+
+    ctrl = load_controller(path)
+    axes = [np.linspace(q.range[0], q.range[1], 15) for q in ctrl.parameters]
+    loops = []
+    for pt in itertools.product(*axes):
+        p = {q.name: float(x) for q, x in zip(ctrl.parameters, pt, strict=True)}
+        loops.append(closed_loop(ctrl.generalized_plant(p), ctrl.controller(p)))
+    t0 = time.perf_counter()
+    ref = [sweep_peak_loop(*cl) for cl in loops]
+    t_ref = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    new = [sweep_peak(*cl) for cl in loops]
+    t_new = time.perf_counter() - t0
+    diff = max(abs(a - b) / b for a, b in zip(new, ref, strict=True))
+    return {"what": f"verify sweep_peak, {len(loops)} closed loops x 2000 frequencies", "n": 1, "median_s": t_new,
+            "ratio": t_ref / t_new, "note": f"loop reference {t_ref:.2f} s; max relative difference {diff:.1e}"}
 
 
 def pftc_rows() -> list[dict]:
@@ -75,5 +166,7 @@ def pftc_rows() -> list[dict]:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    for r in run():
+    import sys
+
+    for r in (verify_rows() if "--verify" in sys.argv else run()):
         print(r)
