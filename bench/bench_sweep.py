@@ -9,6 +9,8 @@ whether the metrics are bit-identical. The pool's start-up (spawn + JIT cache
 load) is included in its time, as a user sees it. ``--table1`` also times
 ``wtftc simulate --study table1`` + ``table`` + ``plot`` from a warm cache
 (finished cases on disk), which is what ``make table1`` costs on a re-run.
+``cached_rerun_rows`` times a re-run of ``simulate --study table1`` with every
+case stored against the kept reference (issue 17's shortcuts switched off).
 
 Prints one JSON object (the library never prints; this is a script).
 """
@@ -106,6 +108,66 @@ def table1_warm_seconds() -> float:
         return time.perf_counter() - t0
 
 
+#: The same re-run with each issue-17 shortcut switched off (the kept reference): the PI tuned
+#: again (no stored tunings), the SDP modules imported as cache.py did at the top (cvxpy), every
+#: controller checksum recomputed, the fault estimator packed at each LPV build.
+_REFERENCE_PATCHES = """
+import itertools
+import wtftc.lpv.design  # cache.py imported it (and cvxpy) at the top before issue 17
+import wtftc.sim.factory as F
+import wtftc.lpv.store as S
+from wtftc.control.fault_estimator import fault_estimator_params
+_n = itertools.count()
+F.tuning_cache_dir = lambda root: None
+S._stat_key = lambda path: next(_n)
+F._fault_estimator_params = lambda pitch, h, st, std: fault_estimator_params(pitch, h, st, pitch_std_deg=std)
+"""
+
+_RERUN = """
+import sys, time
+t0 = time.perf_counter()
+{patches}
+from wtftc import cli
+try:
+    cli.app(["simulate", "--study", "{study}"], standalone_mode=False)
+except SystemExit as e:
+    assert not e.code, e.code
+print("WALL", time.perf_counter() - t0, "cvxpy" in sys.modules)
+"""
+
+
+def cached_rerun_rows(study: str = "table1", repeats: int = 3) -> list[dict]:
+    """``wtftc simulate --study STUDY`` with every case stored: today vs the kept reference, alternating.
+
+    Each run is a fresh interpreter (python -c, the CLI in-process; interpreter start-up
+    excluded, the same for both). Needs ``results/STUDY`` complete in the checkout.
+    """
+    import statistics
+
+    from wtftc.sim.sweep import folder_status
+
+    out = RESULTS_ROOT / "results" / study
+    if not out.exists() or not folder_status(out).complete:
+        return [{"what": f"cached re-run of simulate --study {study}", "n": "", "median_s": "", "ratio": "",
+                 "note": f"skipped: run 'wtftc simulate --study {study}' in {RESULTS_ROOT} first"}]
+    times: dict[str, list[float]] = {"today": [], "reference": []}
+    cvx = {}
+    for _ in range(repeats):
+        for name, patches in (("reference", _REFERENCE_PATCHES), ("today", "")):
+            code = _RERUN.format(patches=patches, study=study)
+            r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=RESULTS_ROOT)
+            line = [ln for ln in r.stdout.splitlines() if ln.startswith("WALL")]
+            if r.returncode != 0 or not line or "0 run" not in r.stderr + r.stdout:
+                raise RuntimeError(f"cached re-run ({name}) failed or ran cases: {(r.stderr + r.stdout)[-400:]}")
+            times[name].append(float(line[0].split()[1]))
+            cvx[name] = line[0].split()[2]
+    med = {k: statistics.median(v) for k, v in times.items()}
+    return [{"what": f"cached re-run of simulate --study {study}", "n": repeats, "median_s": med["today"],
+             "ratio": med["reference"] / med["today"],
+             "note": f"reference {med['reference']:.2f} s (PI re-tuned, cvxpy imported, checksums and estimator "
+                     f"recomputed); cvxpy imported today: {cvx['today']}; target <= 1.5 s"}]
+
+
 def run() -> list[dict]:
     """Rows for ``make bench`` (bench/run.py)."""
     m = measure()
@@ -119,8 +181,8 @@ def run() -> list[dict]:
     ]
     t = table1_warm_seconds()
     rows.append({"what": "table1 pipeline, warm cache (simulate + table + fig5)", "n": 1, "median_s": round(t, 2),
-                 "ratio": None, "note": "6 cases x 5000 s, default -j; target < 120 s"})
-    return rows
+                 "ratio": None, "note": "10 cases x 5000 s, default -j; target < 120 s"})
+    return rows + cached_rerun_rows()
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -190,3 +190,21 @@ def test_cached_simulate_path_does_not_import_cvxpy(pftc_file, tmp_path):
     assert again.returncode == 0, again.stderr[-2000:]
     assert "1 already done" in again.stderr + again.stdout, again.stderr[-2000:]
     assert "SDP: []" in again.stdout, again.stdout
+
+
+def test_checksum_memo_still_catches_a_file_changed_after_a_check(pftc_file, tmp_path):
+    """check_file recomputes the digest once per file state: an edit after a passed check is still caught."""
+    from wtftc.lpv.store import CacheError, check_file
+
+    path, _ = pftc_file
+    f2 = tmp_path / "edited.h5"
+    shutil.copy(path, f2)
+    check_file(f2)
+    check_file(f2)  # the memo
+    with h5py.File(f2, "r+") as f:  # an edit that is not re-signed
+        names = []
+        f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) and o.dtype.kind == "f"
+                     and o.size else None)
+        f[names[0]][...] = f[names[0]][()] + 1.0
+    with pytest.raises(CacheError, match="checksum"):
+        check_file(f2)

@@ -275,6 +275,18 @@ def atomic_copy(src: Path, dst: Path) -> None:
 # --------------------------------------------------------------------------- read
 
 
+#: Files whose checksum this process has recomputed and found right: (path, device, inode,
+#: mtime [ns], size) -> content_sha256. A planning step checks each controller file three
+#: times (cache entry, stable copy, load); the digest (~30 ms) is recomputed only when the
+#: file's identity or modification time changed (issue 17).
+_VERIFIED: dict[tuple, str] = {}
+
+
+def _stat_key(path: Path) -> tuple:
+    st = path.stat()
+    return (str(path.resolve()), st.st_dev, st.st_ino, st.st_mtime_ns, st.st_size)
+
+
 def check_file(path: Path, key: str | None = None) -> None:
     """Raise :class:`CacheError` when ``path`` is unreadable, corrupt or (with ``key``) mismatched."""
     path = Path(path)
@@ -284,8 +296,12 @@ def check_file(path: Path, key: str | None = None) -> None:
                 raise CacheError(f"{path}: not a wtftc controller file")
             if int(f.attrs.get("format_version", -1)) != FORMAT_VERSION:
                 raise CacheError(f"{path}: format version {f.attrs.get('format_version')} != {FORMAT_VERSION}")
-            if f.attrs.get("content_sha256") != _digest(f):
-                raise CacheError(f"{path}: content checksum mismatch (corrupted)")
+            stored = f.attrs.get("content_sha256")
+            sk = _stat_key(path)
+            if _VERIFIED.get(sk) != stored:
+                if stored != _digest(f):
+                    raise CacheError(f"{path}: content checksum mismatch (corrupted)")
+                _VERIFIED[sk] = stored
             if key is not None and f.attrs.get("cache_key") != key:
                 raise CacheError(f"{path}: built for another config or code version")
     except CacheError:

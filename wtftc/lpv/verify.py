@@ -41,6 +41,9 @@ these hold):
    t subject to the vertex LMIs <= -t*I (with the same multi-convexity relaxation,
    the theta_i^2 coefficient written out block by block as in (19c),
    :func:`lmi_19c`), (19b) >= t*I and the norm bound; infeasible means t* < m.
+   Each relaxation matrix lives on the rows where its coefficient can be non-zero
+   (:func:`relaxation_support`, :func:`_relax`: the same optimum as the full N x N
+   matrices, which ``_tightness(..., reduce=False)`` keeps as the reference).
 
 *Implementability* (``report["implementable"]``; ``wtftc verify`` fails on these too):
 

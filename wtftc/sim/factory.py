@@ -74,6 +74,21 @@ def _build_reference(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path)
     return spec
 
 
+_FAULT_ESTIMATORS: dict[tuple, np.ndarray] = {}
+
+
+def _fault_estimator_params(pitch, sample_time: float, settings, pitch_std_deg) -> np.ndarray:
+    """:func:`fault_estimator_params`, packed once per process for the same arguments (a copy each call).
+
+    Packing solves 32 discrete Riccati equations (~0.2 s); a study builds the AFTC once per
+    scenario with the same pitch system, sample time and settings (issue 17)."""
+    key = (pitch.model_dump_json(), float(sample_time), None if settings is None else settings.model_dump_json(),
+           None if pitch_std_deg is None else float(pitch_std_deg))
+    if key not in _FAULT_ESTIMATORS:
+        _FAULT_ESTIMATORS[key] = fault_estimator_params(pitch, sample_time, settings, pitch_std_deg=pitch_std_deg)
+    return _FAULT_ESTIMATORS[key].copy()
+
+
 def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> ControllerSpec:
     """Kernel spec for an LPV controller config: loads (or synthesises) ``root/results/controllers/NAME.h5``.
 
@@ -99,8 +114,8 @@ def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> Co
     if rt.wind_source == "estimator":
         wp = wind_estimator_params(turbine, surface_for(turbine), v_range=ctrl.parameters[0].range)
     if active:  # the estimator runs whatever the source (docs/diagnosis.md)
-        fp = fault_estimator_params(turbine.pitch, turbine.measurement.sample_time, rt.fault_estimator,
-                                    pitch_std_deg=turbine.measurement.pitch_std_deg)
+        fp = _fault_estimator_params(turbine.pitch, turbine.measurement.sample_time, rt.fault_estimator,
+                                     turbine.measurement.pitch_std_deg)
     err = getattr(scenario, "diagnosis_error", None)
     if active and err is not None and err.kind != "none":
         dp = diagnosis_error_params(err, turbine.pitch, turbine.measurement.sample_time)
