@@ -41,6 +41,9 @@ these hold):
    t subject to the vertex LMIs <= -t*I (with the same multi-convexity relaxation,
    the theta_i^2 coefficient written out block by block as in (19c),
    :func:`lmi_19c`), (19b) >= t*I and the norm bound; infeasible means t* < m.
+   Each relaxation matrix lives on the rows where its coefficient can be non-zero
+   (:func:`relaxation_support`, :func:`_relax`: the same optimum as the full N x N
+   matrices, which ``_tightness(..., reduce=False)`` keeps as the reference).
 
 *Implementability* (``report["implementable"]``; ``wtftc verify`` fails on these too):
 
@@ -100,6 +103,8 @@ COND_LIMIT = 1e6
 #: package when it is importable.
 _DEFAULT_TOL_FEAS = {"clarabel": ("tol_feas", 1e-8), "cvxopt": ("feastol", 1e-7)}
 
+#: First upper candidate of :func:`hinf_norm` above a sweep lower bound [-, relative].
+_SWEEP_BRACKET = 1e-4
 #: ``progress(stage, done, total)``: stage ``"grid"`` (grid points) or ``"tightness"`` (0/1).
 Progress = Callable[[str, int, int], None]
 
@@ -154,6 +159,12 @@ def hinf_norm(A, B, C, D, rtol: float = 1e-6, lower: float = 0.0) -> tuple[float
 
     The realisation is balanced first: the LPV controller's coordinates (M^-T) can be
     badly scaled, which spoils the Hamiltonian's eigenvalues otherwise.
+
+    With a ``lower`` bound from a dense frequency sweep (within a few 1e-5 of the norm
+    on the verified loops), the first upper candidate is lower*(1 + 1e-4): when the
+    Hamiltonian has no imaginary-axis eigenvalue there, the bisection starts from that
+    bracket (about 7 Hamiltonian tests instead of 20); otherwise from 2*lower as without
+    it. Either way ``upper`` is a level with no crossing and upper - lower <= rtol*upper.
     """
     A, B, C = balance(A, B, C)
     lo = float(np.linalg.svd(D, compute_uv=False).max()) if D.size else 0.0
@@ -162,6 +173,15 @@ def hinf_norm(A, B, C, D, rtol: float = 1e-6, lower: float = 0.0) -> tuple[float
     for w in (0.0, 1e-2, 1e-1, 1.0, 10.0, 100.0):
         G = C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B) + D
         lo = max(lo, float(np.linalg.svd(G, compute_uv=False).max()))
+    if lower > 0.0 and lo > 0.0 and not _has_imag_eig(A, B, C, D, lo * (1.0 + _SWEEP_BRACKET)):
+        hi = lo * (1.0 + _SWEEP_BRACKET)
+        while hi - lo > rtol * hi:
+            mid = 0.5 * (lo + hi)
+            if _has_imag_eig(A, B, C, D, mid):
+                lo = mid
+            else:
+                hi = mid
+        return lo, hi
     hi = max(2.0 * lo, 1e-12)
     for _ in range(200):
         if not _has_imag_eig(A, B, C, D, hi):
@@ -444,8 +464,66 @@ def pole_region(ctrl) -> tuple[float | None, float]:
     return (None if r is None else float(r)), float(settings.get("pole_centre_rad_s", 0.0) or 0.0)
 
 
-def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, str]:
-    """max t with the LMIs at margin t for a fixed gamma (own formulation, the :func:`lmi_19a` builder)."""
+def relaxation_support(F) -> np.ndarray:
+    """Indices of the rows (= columns) of a symmetric matrix with a non-zero entry.
+
+    Used on the theta_i^2 coefficients :func:`lmi_19c` / :func:`lmi_disk_theta2`
+    evaluated in numpy at random values of the decision variables (:func:`_probe`):
+    the closed forms put exact zeros (``np.zeros`` blocks, products with zero plant
+    blocks) where the coefficient vanishes for every value of the variables, and a
+    non-zero polynomial entry is non-zero at random values with probability one.
+    """
+    F = np.asarray(F, dtype=float)
+    return np.flatnonzero(np.any(F != 0.0, axis=1) | np.any(F != 0.0, axis=0))
+
+
+def _probe(v, rng):
+    """A random value of a symmetric decision variable; a fixed (numpy) matrix is itself."""
+    if isinstance(v, np.ndarray):
+        return v
+    r = rng.standard_normal(v.shape)
+    return r + r.T
+
+
+def _relax(cp, G, mode: str, G_probes: list, cons: list):
+    """The multi-convexity treatment of one theta_i^2 coefficient G (a cvxpy expression).
+
+    ``"strict"``: G >= 0. ``"relaxed"``: M >= 0 and G + M >= 0, with M on the rows S where
+    G can be non-zero (:func:`relaxation_support` of the numeric ``G_probes``), returned
+    embedded as E_S*M*E_S' (N x N) for the vertex LMIs; ``S`` = every row when
+    ``G_probes`` is None (the full N x N relaxation). Restricting M to S loses nothing:
+    for any feasible full M, the Schur complement of its rows outside S,
+    M' = E_S*(M_SS - M_SR*M_RR^+*M_RS)*E_S', is again feasible (M' >= 0; G + M' >= 0 is the
+    Schur complement of G + M, G being zero outside S) and M' <= M, so every vertex LMI
+    F + w_i*M + t*I <= 0 still holds with M' (w_i > 0): the same optimum t*.
+    Returns None when nothing is added to the vertex LMIs.
+    """
+    N = G.shape[0]
+    if G_probes is None:
+        S = np.arange(N)
+    else:
+        S = np.unique(np.concatenate([relaxation_support(g) for g in G_probes]))
+    if mode not in ("strict", "relaxed") or S.size == 0:
+        return None  # "none": vertices only; S empty: G = 0, nothing to relax
+    Gs = G[S, :][:, S] if S.size < N else G
+    if mode == "strict":
+        cons.append(Gs >> 0)
+        return None
+    M = cp.Variable((S.size, S.size), symmetric=True)
+    cons += [M >> 0, Gs + M >> 0]
+    if S.size == N:
+        return M
+    E = np.eye(N)[:, S]
+    return E @ M @ E.T
+
+
+def _tightness(ctrl, gamma: float, solver: str, options: dict, *, reduce: bool = True) -> tuple[float, str]:
+    """max t with the LMIs at margin t for a fixed gamma (own formulation, the :func:`lmi_19a` builder).
+
+    ``reduce`` (default): each multi-convexity relaxation matrix lives on the rows where its
+    theta_i^2 coefficient can be non-zero (:func:`_relax`; the same optimum); ``False`` keeps
+    the full N x N matrices, the reference (``tests/test_verify_pftc.py`` pins the two together).
+    """
     import cvxpy as cp
 
     pl = ctrl.plant
@@ -494,21 +572,17 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
     N = 2 * n + nw + nz
     cons = [t <= 1.0]
     mode = a["multiconvexity"]
+    rng = np.random.default_rng(0)  # the support probes (two random points of the variables)
+    probes = [([_probe(v, rng) for v in Xs], [_probe(v, rng) for v in Ys]) for _ in range(2)]
     Ms_by = {}
     for dv in d_corners:
         Ms = Ms_by[dv] = []  # one relaxation per Delta vertex, as in synthesis
         for i in range(k):
             Fii = _sym(lmi_19c(Xs[i], Ys[i], pl.A_theta[i], pl.B1_theta[i], pl.C1_theta[i], nw, nz,
                                a_lin(dv) if passive else None, bmat=cp.bmat))
-            if mode == "strict":
-                cons.append(Fii >> 0)
-                Ms.append(None)
-            elif mode == "relaxed":
-                M = cp.Variable((N, N), symmetric=True)
-                cons += [M >> 0, Fii + M >> 0]
-                Ms.append(M)
-            else:
-                Ms.append(None)
+            Fp = [lmi_19c(px[i], py[i], pl.A_theta[i], pl.B1_theta[i], pl.C1_theta[i], nw, nz,
+                          a_lin(dv) if passive else None) for px, py in probes] if reduce else None
+            Ms.append(_relax(cp, Fii, mode, Fp, cons))
     wts = [(hi - lo) ** 2 / 4 for lo, hi in pl.theta_box]
     radius, centre = pole_region(ctrl)
     Ns_by = {}
@@ -518,15 +592,9 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict) -> tuple[float, s
             for i in range(k):
                 G = _sym(lmi_disk_theta2(Xs[i], Ys[i], pl.A_theta[i], radius, a_lin(dv) if passive else None,
                                          bmat=cp.bmat))
-                if mode == "strict":
-                    cons.append(G >> 0)
-                    Ns.append(None)
-                elif mode == "relaxed":
-                    Nv = cp.Variable((4 * n, 4 * n), symmetric=True)
-                    cons += [Nv >> 0, G + Nv >> 0]
-                    Ns.append(Nv)
-                else:
-                    Ns.append(None)
+                Gp = [lmi_disk_theta2(px[i], py[i], pl.A_theta[i], radius, a_lin(dv) if passive else None)
+                      for px, py in probes] if reduce else None
+                Ns.append(_relax(cp, G, mode, Gp, cons))
     for th, dv in itertools.product(corners, d_corners):
         P = pl.matrices(th, dv)
         g_v = gamma_vertex(dv)
