@@ -68,14 +68,38 @@ def test_linearisation_plus_its_remainder_is_the_bmi(plant):
         for d in ((0.0,), (0.6,), (1.0,)):
             G = np.asarray(lin.augment(lmi_19a(plant, V, th, (0.2,), d, 1.5, lin.affine_terms(plant, V)),
                                        plant, V, th, d, 0, n).value)
-            N = G.shape[0] - 2 * n
-            F_lin, U, W = G[:N, :N], G[:N, N:N + n], G[:N, N + n:]
-            assert np.allclose(G[N:N + n, N:N + n], -np.eye(n) / lin.tau)
-            assert np.allclose(G[N + n:, N + n:], -lin.tau * np.eye(n))
+            M = d[0] * plant.A_delta[0]
+            r = np.linalg.matrix_rank(M) if d[0] != 0.0 else 0  # the border is rank(M) wide, not n
+            N = G.shape[0] - 2 * r
+            assert N == lmi_19a(plant, V, th, (0.2,), d, 1.5).shape[0]
+            F_lin, U, W = G[:N, :N], G[:N, N:N + r], G[:N, N + r:]
+            assert np.allclose(G[N:N + r, N:N + r], -np.eye(r) / lin.tau)
+            assert np.allclose(G[N + r:, N + r:], -lin.tau * np.eye(r))
             F = np_19a(plant, vals, th, (0.2,), d, 1.5)
             assert np.allclose(F_lin + U @ W.T + W @ U.T, F, atol=1e-9 * np.abs(F).max()), (th, d)
             if d[0] != 0.0:
                 assert not np.allclose(U @ W.T, 0.0)  # the remainder is really there
+
+
+def test_low_rank_young_bound_is_never_looser_than_the_full_one():
+    """tau*dX*L*L'*dX' + dY*R*R'*dY/tau <= tau*dX*dX' + dY*M'*M*dY/tau, and L*R' = M (rank r)."""
+    from wtftc.lpv.synthesis import low_rank_factors
+
+    rng = np.random.default_rng(3)
+    n, tau = 6, 0.7
+    M = np.outer(rng.standard_normal(n), rng.standard_normal(n))  # rank 1, like A^Delta
+    L, R = low_rank_factors(M)
+    assert L.shape == (n, 1) and np.allclose(L @ R.T, M)
+    for _ in range(20):
+        dX = rng.standard_normal((n, n))
+        dY = rng.standard_normal((n, n))
+        dY = dY + dY.T
+        low = tau * dX @ L @ L.T @ dX.T + dY @ R @ R.T @ dY / tau
+        full = tau * dX @ dX.T + dY @ M.T @ M @ dY / tau
+        assert np.linalg.eigvalsh(full - low).min() >= -1e-9 * np.abs(full).max()
+        assert np.allclose((dX @ L) @ (dY @ R).T, dX @ M @ dY)  # U*W' carries the remainder exactly
+    L0, R0 = low_rank_factors(np.zeros((n, n)))
+    assert L0.shape == (n, 0) and R0.shape == (n, 0)
 
 
 def test_sequential_iterates_satisfy_the_bmi_and_never_worsen(plant, sequential):
@@ -137,10 +161,27 @@ def test_pick_prefers_a_certificate_over_an_inaccurate_solution():
     ({"refine_iterations": 2}, "needs method: alternating or sequential"),
     ({"method": "sequential"}, "needs refine_iterations >= 1"),
     ({"method": "newton", "refine_iterations": 1}, "two_step"),
+    ({"sequential_start": "robust"}, "needs method: sequential"),
+    ({"method": "alternating", "refine_iterations": 1, "sequential_start": "robust"}, "allowed sequential_start"),
 ])
 def test_passive_method_and_iterations_must_agree(kw, needle):
     with pytest.raises(ValueError, match=needle):
         LPVPassive(**kw)
+
+
+def test_robust_start_skips_the_reliable_two_step_and_still_certifies(plant):
+    res = synthesize_pftc(plant, STRUCT, TIGHT, PassiveSettings(
+        gamma_f=GAMMA_F, method="sequential", refine_iterations=3, refine_tol=1e-6, sequential_start="robust"))
+    kinds = [s.kind.split(" (retry")[0] for s in res.steps]
+    assert not {"relaxation", "fixed-X", "fixed-Y"} & set(kinds), kinds  # no reliable step 1 / step 2
+    assert kinds[2:4] == ["relaxation-robust", "fixed-X-robust"], kinds  # PassiveSettings' init: X
+    assert res.ok and res.gamma_n <= GAMMA_F
+    ths, rates = corners(plant)
+    for th in ths:
+        for rd in rates:
+            for d in (0.0, 1.0):
+                g = res.gamma_n if d == 0.0 else GAMMA_F
+                assert max_eig(np_19a(plant, res.values, th, rd, (d,), g)) < 1e-7 * max(1.0, np.abs(res.values["X0"]).max())
 
 
 def test_bracket_classifies_each_gamma_f(plant):

@@ -83,3 +83,16 @@ def test_clarabel_defaults_and_override():
     assert opts["chordal_decomposition_enable"] is False and opts["equilibrate_enable"] is False
     _, opts = _solver_args(SynthesisSettings(options={"chordal_decomposition_enable": True}))
     assert opts["chordal_decomposition_enable"] is True
+
+
+def test_a_lower_bound_needs_optimal_even_from_a_feasible_point():
+    calls = []
+
+    def run(s):
+        calls.append(s.name)
+        st = cp.OPTIMAL if len(calls) > 1 else cp.OPTIMAL_INACCURATE
+        return PFTCStep("relaxation", st, 0.8, _info(st, True, 0.0), values={})
+
+    attempts = with_retries(run, SynthesisSettings(), retry=True, lower_bound=True)
+    assert [a.status for a in attempts] == [cp.OPTIMAL_INACCURATE, cp.OPTIMAL]
+    assert pick(attempts, lower_bound=True) is attempts[1] and pick(attempts) is attempts[0]

@@ -594,39 +594,43 @@ def retry_settings(settings: SynthesisSettings) -> list[tuple[str, SynthesisSett
 
 
 def with_retries(run, settings: SynthesisSettings, retry: bool = True, *,
-                 accept_inaccurate: bool = False) -> list[PFTCStep]:
+                 accept_inaccurate: bool = False, lower_bound: bool = False) -> list[PFTCStep]:
     """Run ``run(settings) -> PFTCStep``; when its status is not decisive (optimal, or a certificate of
     infeasibility), retry with :func:`retry_settings` until one is. Returns every attempt, first
     one first; :func:`pick` chooses the one that counts.
 
     ``accept_inaccurate``: an ``optimal_inaccurate`` solution is not retried (for a step whose
     solution is only a start for the next one, and is not a bound or the final design). An
-    ``optimal_inaccurate`` point that is feasible to half the margin is never retried (:func:`decisive`)."""
+    ``optimal_inaccurate`` point that is feasible to half the margin is never retried (:func:`decisive`),
+    unless ``lower_bound``: a solve whose optimum is used as a lower bound (the relaxation in the
+    bracket) needs ``optimal``, since feasibility says nothing of a lower bound."""
     attempts = [run(settings)]
-    done_ = decisive(attempts[0]) or (accept_inaccurate and attempts[0].has_solution)
+    done_ = decisive(attempts[0], lower_bound) or (accept_inaccurate and attempts[0].has_solution)
     if not retry or done_:
         return attempts
     for tag, s in retry_settings(settings):
         st = run(s)
         st.kind = f"{st.kind} (retry: {tag})"
         attempts.append(st)
-        if decisive(st):
+        if decisive(st, lower_bound):
             break
     return attempts
 
 
-def decisive(st: PFTCStep) -> bool:
+def decisive(st: PFTCStep, lower_bound: bool = False) -> bool:
     """A step that needs no retry: ``optimal``, a certificate of infeasibility, or an
     ``optimal_inaccurate`` point that satisfies every constraint to half the margin
     (:attr:`wtftc.lpv.synthesis.SolveInfo.certified_point`): an upper bound holds on feasibility
-    alone. (A *lower* bound needs ``optimal``: the relaxation's is only recorded then.)"""
-    return st.status in DECISIVE or (st.info is not None and st.info.certified_point)
+    alone. A *lower* bound (``lower_bound``) needs ``optimal``: the relaxation's is only recorded then."""
+    if st.status in DECISIVE:
+        return True
+    return not lower_bound and st.info is not None and st.info.certified_point
 
 
-def pick(attempts: Sequence[PFTCStep]) -> PFTCStep:
+def pick(attempts: Sequence[PFTCStep], lower_bound: bool = False) -> PFTCStep:
     """The attempt that counts: the first decisive one, else the first with numbers, else the last."""
     for st in attempts:
-        if decisive(st):
+        if decisive(st, lower_bound):
             return st
     return next((st for st in attempts if st.has_solution), attempts[-1])
 
@@ -836,7 +840,12 @@ def synthesize_pftc(
         lower[which] = st.gamma if st.status == cp.OPTIMAL else float("nan")
         if which == first:
             picked = st
-    if passive.step1 == "relaxation":
+    # sequential_start robust: straight to the robust two-step start below (the path the reliable start
+    # takes when its step 2 fails), without the reliable relaxation and step 2
+    direct_robust = passive.method == "sequential" and not passive.robust and passive.sequential_start == "robust"
+    if direct_robust:
+        pass
+    elif passive.step1 == "relaxation":
         st = run(lambda s: solve_relaxation(plant, structure, s, gamma=rule), start_only=True)
         lower["relaxation"] = st.gamma if st.status == cp.OPTIMAL else float("nan")
         if not st.has_solution:
@@ -844,7 +853,7 @@ def synthesize_pftc(
         picked = st
     elif not picked.has_solution:
         return done(picked.status, float("nan"), None, msg=f"step 1 {eq[first]} returned {picked.status}")
-    if passive.centre and passive.step1 == "necessary":
+    if passive.centre and passive.step1 == "necessary" and not direct_robust:
         lows = [v for v in lower.values() if np.isfinite(v)] or [picked.gamma]  # optimal ones, else the picked
         g_c = (1.0 + passive.centre_slack) * max(lows)
         if not passive.robust and g_c >= passive.gamma_f:
@@ -859,9 +868,13 @@ def synthesize_pftc(
             return done(st.status, float("nan"), None, msg=f"step 1 centring of {eq[first]} returned {st.status}")
         picked = st
     fixed = first
-    value = _pair(picked.values, fixed)
     more = passive.method != "two_step" and passive.refine_iterations > 0  # step 2 is then only a start
-    step = run(lambda s: solve_fixed(plant, structure, s, fixed=fixed, value=value, gamma=rule), start_only=more)
+    if direct_robust:
+        step = PFTCStep(f"fixed-{fixed}", "skipped", float("nan"))  # sequential_start: robust
+    else:
+        value = _pair(picked.values, fixed)
+        step = run(lambda s: solve_fixed(plant, structure, s, fixed=fixed, value=value, gamma=rule),
+                   start_only=more)
     phase_rule = rule
     robust_start = False
     if not step.has_solution and passive.method == "sequential" and not passive.robust:
@@ -874,6 +887,8 @@ def synthesize_pftc(
             value = _pair(rel.values, fixed)
             step = run(lambda s: solve_fixed(plant, structure, s, fixed=fixed, value=value, gamma=phase_rule),
                        start_only=True, rename=(f"fixed-{fixed}", f"fixed-{fixed}-robust"))
+        else:
+            return done(rel.status, float("nan"), None, msg=f"the robust start's relaxation returned {rel.status}")
     if not step.has_solution:
         return done(step.status, float("nan"), None, msg=f"step 2 ((19) with {fixed} fixed) returned {step.status}")
     best = step
@@ -1046,7 +1061,7 @@ def bracket_gamma_f(
     d_n, d_f = _nominal_fault_vertices(plant, delta_nominal)
     robust = passive.model_copy(update={"robust": True})
     rob = pick(with_retries(lambda s: solve_relaxation(plant, structure, s, gamma=_gamma_rule(d_n, d_f, robust)),
-                            tight, passive.retry))
+                            tight, passive.retry, lower_bound=True), lower_bound=True)
     points: list[BracketPoint] = []
 
     def evaluate(g: float) -> BracketPoint:
@@ -1054,9 +1069,10 @@ def bracket_gamma_f(
         res = synthesize_pftc(plant, structure, settings, p, delta_nominal=d_n)
         if p.step1 != "relaxation":  # the lower bound at this gamma_f, for the verdict
             rel = with_retries(lambda s: solve_relaxation(plant, structure, s, gamma=_gamma_rule(d_n, d_f, p)),
-                               tight, p.retry)
+                               tight, p.retry, lower_bound=True)
             res.steps[:0] = rel
-            res.gamma_lower_relaxation = pick(rel).gamma if pick(rel).status == cp.OPTIMAL else float("nan")
+            low = pick(rel, lower_bound=True)
+            res.gamma_lower_relaxation = low.gamma if low.status == cp.OPTIMAL else float("nan")
         v = verdict(res, g)
         if v != "certified" and rob.status == cp.OPTIMAL and g < rob.gamma:
             v = "infeasible"  # by the robust relaxation's bound (docstring)

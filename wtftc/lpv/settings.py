@@ -190,6 +190,11 @@ class LPVPassive(Frozen):
         1e-3, gt=0, le=1e3, description="method sequential: Young's weight tau relative to ||A^Delta||_2 [-]; "
         "small lets X move and holds Y near the point; a step that fails is retried with 10x, twice (docs/pftc.md)"
     )
+    sequential_start: Literal["reliable", "robust"] = Field(
+        "reliable", description="method sequential: start from the reliable two-step design, and from the robust "
+        "one only if its step 2 has no solution (reliable), or from the robust one directly (robust: the same "
+        "path whenever the reliable step 2 fails, without its two solves); docs/pftc.md"
+    )
     retry: bool = Field(
         True, description="retry a step that ends in a numerical failure with the other solver, then with "
         "Clarabel's equilibration (rescaled data), before its status counts"
@@ -214,4 +219,7 @@ class LPVPassive(Frozen):
             )
         if self.method != "two_step" and self.refine_iterations == 0:
             raise ValueError(f"method: {self.method} needs refine_iterations >= 1 (the number of solves after step 2)")
+        if self.sequential_start == "robust" and self.method != "sequential":
+            raise ValueError(f"sequential_start: robust needs method: sequential (got method: {self.method}); "
+                             "allowed sequential_start values: reliable, robust")
         return self

@@ -508,7 +508,10 @@ class Linearisation:
         [ U'      -I/tau    0      ]  <= -m*I   implies   F <= -m*I
         [ W'      0         -tau*I ]
 
-    (:meth:`augment`). This is the convex-concave (sequential LMI) step of
+    (:meth:`augment`). With M = L*R' of rank r (:func:`low_rank_factors`) the
+    same holds with U = E_a*dX*L, W = E_b*dY*R and r x r identities: a bound
+    never looser than the one with n x n blocks, and for the rank-1 A^Delta of
+    the hydraulic fault a border of 2 rows instead of 2n. This is the convex-concave (sequential LMI) step of
     Tran Dinh, Gumussoy, Michiels and Diehl (2012): every solution satisfies
     the BMI itself, so it is certified as it stands, and (X_k, Y_k) with the
     rest of its solution is feasible (dX = dY = 0), so gamma_n cannot increase
@@ -556,21 +559,43 @@ class Linearisation:
     def augment(self, F, plant: AffinePlant, V: SynthesisVariables, theta, delta, rows_a: int, rows_b: int,
                 scale: float = 1.0) -> cp.Expression:
         """F_lin bordered by the remainder's Schur blocks (class docstring); ``rows_a``/``rows_b`` are the
-        first rows of the n-row blocks E_a, E_b; ``scale`` multiplies the remainder (1/r in the disk)."""
+        first rows of the n-row blocks E_a, E_b; ``scale`` multiplies the remainder (1/r in the disk).
+
+        The border has the size r of rank(M) (:func:`low_rank_factors`), not n: with M = L*R',
+        U = E_a*dX*L and W = E_b*dY'*R. For the hydraulic fault r = 1 (A^Delta acts on the
+        beta_dot row only), so the border is 2 rows instead of 2n. At M = 0 (Delta = 0) there is
+        no remainder and F comes back unbordered."""
         n = plant.n
         N = F.shape[0]
         M = sum((d * Aj for d, Aj in zip(delta, plant.A_delta, strict=True)), np.zeros((n, n)))
+        L, R = low_rank_factors(scale * M)
+        r = L.shape[1]
+        if r == 0:
+            return F
         dX = V.Xt(theta) - self._at(self.X, theta)
-        MdY = scale * (M @ (V.Yt(theta) - self._at(self.Y, theta)))
+        dY = V.Yt(theta) - self._at(self.Y, theta)
         Ea = np.zeros((N, n))
         Ea[rows_a:rows_a + n] = np.eye(n)
         Eb = np.zeros((N, n))
         Eb[rows_b:rows_b + n] = np.eye(n)
-        U = Ea @ dX
-        W = Eb @ MdY.T
-        Z = np.zeros((n, n))
-        eye = np.eye(n)
+        U = Ea @ (dX @ L)
+        W = Eb @ (dY.T @ R)  # dY symmetric: (R'*dY)' = dY*R; U*W' = E_a*dX*M*dY*E_b'
+        Z = np.zeros((r, r))
+        eye = np.eye(r)
         return cp.bmat([[F, U, W], [U.T, -eye / self.tau, Z], [W.T, Z, -self.tau * eye]])  # Young's bound
+
+
+def low_rank_factors(M: np.ndarray, rtol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+    """M = L*R' with L = U_r (orthonormal columns) and R = V_r*S_r from the SVD, r = numerical rank
+    (singular values above rtol*sigma_max). Young's bound with these factors,
+    tau*dX*L*L'*dX' + dY*R*R'*dY/tau, is the full-rank one, tau*dX*dX' + dY*M'*M*dY/tau, with
+    dX*dX' replaced by its part on range(M) (L*L' <= I): never looser, and r x r borders."""
+    n = M.shape[0]
+    Us, S, Vt = np.linalg.svd(M)
+    if S.size == 0 or S[0] == 0.0:
+        return np.zeros((n, 0)), np.zeros((n, 0))
+    r = int(np.sum(S > rtol * S[0]))
+    return Us[:, :r], Vt[:r].T * S[:r]
 
 
 # --------------------------------------------------------------------------- problem
