@@ -79,8 +79,13 @@ def test_solve_problem_marks_feasibility_against_half_the_margin():
 
 
 def test_clarabel_defaults_and_override():
+    from wtftc.lpv.synthesis import CONDITIONING_GAP_TOL, GAMMA_GAP_TOL
+
     _, opts = _solver_args(SynthesisSettings())
     assert opts["chordal_decomposition_enable"] is False and opts["equilibrate_enable"] is False
+    assert opts["tol_gap_abs"] == opts["tol_gap_rel"] == GAMMA_GAP_TOL and "tol_feas" not in opts
+    _, opts = _solver_args(SynthesisSettings(), objective="conditioning")
+    assert opts["tol_gap_rel"] == CONDITIONING_GAP_TOL
     _, opts = _solver_args(SynthesisSettings(options={"chordal_decomposition_enable": True}))
     assert opts["chordal_decomposition_enable"] is True
 

@@ -933,6 +933,8 @@ def synthesize_pftc(
             used = res.conditioning_used and res.values is not best.values
             steps.append(PFTCStep(f"conditioning-{which}", info.status, res.gamma if used else float("nan"),
                                   info, res, res.values if used else None))
+            if progress is not None:
+                progress(steps[-1])
             if used:
                 best = steps[-1]
     return done(best.status, best.gamma, best.values, two_step)

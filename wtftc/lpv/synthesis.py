@@ -733,6 +733,15 @@ def build_problem(
 #: are more than the heuristic needs.
 CONDITIONING_GAP_TOL = 1e-5
 
+#: Clarabel's duality-gap tolerances (absolute and relative) for the gamma objective [-]; its
+#: default is 1e-8. These problems do not determine gamma that finely: two 'optimal' ends of the
+#: robust PFTC relaxation differ by 2e-4 relative (with and without chordal decomposition), and
+#: the last iterations to 1e-8 cost time and often end 'optimal_inaccurate'. At 1e-6 the paper-ratio
+#: PFTC's steps end 'optimal' in 23-30 iterations instead of 27-46 (docs/lpv.md, Solver). The
+#: certificate does not rest on the gap: the feasibility tolerance keeps Clarabel's 1e-8 (what
+#: verify's LMI limits assume) and verify re-checks every design.
+GAMMA_GAP_TOL = 1e-6
+
 
 def _solver_args(settings: SynthesisSettings, objective: str = "gamma") -> tuple[str, dict]:
     opts = dict(settings.options)
@@ -742,9 +751,9 @@ def _solver_args(settings: SynthesisSettings, objective: str = "gamma") -> tuple
         # PFTC relaxation ended 'Solved' at gamma 0.78390 in 33 iterations, without it at 0.78352 in
         # 27 (both points primal feasible to 1e-9), in 0.6x the time (docs/lpv.md, Solver)
         opts.setdefault("chordal_decomposition_enable", False)
-        if objective == "conditioning":
-            opts.setdefault("tol_gap_abs", CONDITIONING_GAP_TOL)
-            opts.setdefault("tol_gap_rel", CONDITIONING_GAP_TOL)
+        gap = CONDITIONING_GAP_TOL if objective == "conditioning" else GAMMA_GAP_TOL
+        opts.setdefault("tol_gap_abs", gap)
+        opts.setdefault("tol_gap_rel", gap)
         return cp.CLARABEL, opts
     if objective == "conditioning":
         opts.setdefault("abstol", CONDITIONING_GAP_TOL)
