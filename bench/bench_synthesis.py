@@ -141,28 +141,55 @@ def _sweep_row(path: Path) -> dict:
             "ratio": t_ref / t_new, "note": f"loop reference {t_ref:.2f} s; max relative difference {diff:.1e}"}
 
 
-def pftc_rows() -> list[dict]:
-    """One benchmark row: the PFTC two-step wall time, with the compile/solve split in the note."""
+def _pftc_design(name: str, **passive_update):
     from wtftc.config import load_controller, load_turbine
-    from wtftc.lpv.design import model_from_config
-    from wtftc.lpv.pftc import passive_plant, synthesize_pftc
+    from wtftc.lpv.design import design_pftc
     from wtftc.turbine.aero import load_surface
 
-    cfg = load_controller("pftc")
+    cfg = load_controller(name)
+    if passive_update:
+        cfg = cfg.model_copy(update={"passive": cfg.passive.model_validate(
+            {**cfg.passive.model_dump(), **passive_update})})
     turbine = load_turbine("sloth2010")
-    model = model_from_config(cfg, turbine, load_surface(turbine.aerodynamics))
-    plant = passive_plant(model.plant, 1)
-    passive = cfg.passive.model_copy(update={"refine_iterations": 0})
+    surface = load_surface(turbine.aerodynamics)
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = synthesize_pftc(plant, cfg.lyapunov, cfg.solver, passive, delta_nominal=1.0)
-    wall = time.perf_counter() - t0
-    steps = ", ".join(f"{s.kind} {s.status}" for s in res.steps)
-    note = (f"gamma_n {res.gamma_n:.4f} (lower bound {res.gamma_lower:.4f}, gamma_f {res.gamma_f:g}, step1 {res.passive.step1}, init {res.passive.init}); compile {res.compile_time:.1f} s, "
-            f"solver {res.solve_time:.1f} s; {steps}; target <= 30 s")
-    return [{"what": "PFTC two-step synthesis (pftc config, AFTC spec)", "n": 1, "median_s": wall, "ratio": wall / 30.0,
-             "note": note}]
+        design = design_pftc(cfg, turbine, surface)
+    return time.perf_counter() - t0, design
+
+
+def pftc_rows() -> list[dict]:
+    """The PFTC syntheses as `wtftc synthesize` runs them (all solves, conditioning included; no verify).
+
+    - ``pftc`` (paper ratio, sequential, ``sequential_start: robust``): issue 12's target <= 60 s;
+      beside it, in the same run, the same config with ``sequential_start: reliable`` (tries the
+      reliable relaxation and step 2 first; the same design when that step 2 fails).
+    - ``pftc_gf3`` (the paper's two-step method): issue 17's target <= 8 s.
+    """
+    import json
+
+    rows = []
+    t_new, d_new = _pftc_design("pftc")
+    t_ref, d_ref = _pftc_design("pftc", sequential_start="reliable")
+    n_new = len(json.loads(d_new.attrs["pftc"])["steps"])
+    n_ref = len(json.loads(d_ref.attrs["pftc"])["steps"])
+    same = d_new.result.gamma == d_ref.result.gamma
+    rows.append({
+        "what": "PFTC synthesis, pftc (paper ratio, sequential, robust start)", "n": 1, "median_s": t_new,
+        "ratio": t_ref / t_new,
+        "note": (f"gamma_n {d_new.result.gamma:.6g} in {n_new} solves; reliable start (reference, same run) "
+                 f"{t_ref:.1f} s, {n_ref} solves, gamma_n {d_ref.result.gamma:.6g} ({'identical' if same else 'DIFFERENT'}); "
+                 f"target <= 60 s (issue 12): {'met' if t_new <= 60.0 else 'NOT met'}"),
+    })
+    t_gf3, d_gf3 = _pftc_design("pftc_gf3")
+    n_gf3 = len(json.loads(d_gf3.attrs["pftc"])["steps"])
+    rows.append({
+        "what": "PFTC synthesis, pftc_gf3 (two-step, gamma_f = 3)", "n": 1, "median_s": t_gf3, "ratio": float("nan"),
+        "note": (f"gamma_n {d_gf3.result.gamma:.6g} in {n_gf3} solves; target <= 8 s (issue 17): "
+                 f"{'met' if t_gf3 <= 8.0 else 'NOT met'}"),
+    })
+    return rows
 
 
 if __name__ == "__main__":  # pragma: no cover
