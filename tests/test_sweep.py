@@ -131,7 +131,7 @@ def _cli(*args, **kw):
 
 def test_sigint_to_the_parent_then_resume_equals_uninterrupted(tmp_path):
     args = ["simulate", "--scenario", "nominal7,fault15", "--controller", "reference",
-            "--duration", "30", "--seeds", "4", "-j", "2"]
+            "--duration", "1000", "--seeds", "4", "-j", "2"]  # long enough that a SIGINT lands mid-sweep
     ref = _cli(*args, "--out", str(tmp_path / "ref"))
     assert ref.wait(timeout=600) == 0, ref.stderr.read()
     out = tmp_path / "int"
@@ -166,3 +166,26 @@ def test_dask_local_cluster_is_bit_identical(serial_run, tmp_path):
     assert summary.ran == 8 and summary.failed == 0
     pd.testing.assert_frame_equal(_metrics(tmp_path), _metrics(serial_run), check_exact=True)
     assert np.all(_metrics(tmp_path).status == "ok")
+
+
+def test_an_interrupt_right_after_a_case_is_stored_keeps_metrics_csv_in_sync(tmp_path, monkeypatch):
+    """The race the SIGTERM test hit once: a record written, then the interrupt before its row is
+    taken. metrics.csv must still hold exactly the folder's finished records."""
+    from wtftc.sim import sweep
+    from wtftc.sim.sweep import folder_status
+
+    real = sweep.store_outcome
+    calls = []
+
+    def store_then_interrupt(outcome, cases_dir):
+        real(outcome, cases_dir)
+        calls.append(outcome.case_id)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep, "store_outcome", store_then_interrupt)
+    out = tmp_path / "o"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(_plan(out, duration=2.0), SerialExecutor())
+    st = folder_status(out)
+    assert len(st.finished) == 2 and st.csv_in_sync, (sorted(st.finished), st)

@@ -94,10 +94,16 @@ def test_pole_disk_puts_every_closed_loop_pole_inside_the_disk():
         return np.abs(np.linalg.eigvals(closed_loop(TEXTBOOK.matrices(()), K)[0])).max()
 
     free = synthesize(TEXTBOOK, LTI, SynthesisSettings(margin=1e-9, conditioning_resolve=False))
-    disk = synthesize(TEXTBOOK, LTI, SynthesisSettings(margin=1e-9, conditioning_resolve=False, pole_radius_rad_s=1.5))
+    # the shipped margin m = 1e-6: the solver's feasibility tolerance (1e-8 per residual entry, scaled)
+    # can honour it; at m = 1e-9 the returned point violates the disk by 3.7e-7 > m, which
+    # SolveInfo.feasible reports, and its controller has a pole at |s| = 2.8 (below)
+    disk = synthesize(TEXTBOOK, LTI, SynthesisSettings(margin=1e-6, conditioning_resolve=False, pole_radius_rad_s=1.5))
     assert free.status == disk.status == "optimal"
     assert fastest(free) > 2.0  # the constraint binds
     assert fastest(disk) < 1.5
+    tiny = synthesize(TEXTBOOK, LTI, SynthesisSettings(margin=1e-9, conditioning_resolve=False, pole_radius_rad_s=1.5))
+    if fastest(tiny) >= 1.5:  # a disk that did not hold must not pass as a feasible point
+        assert not tiny.solves[0].feasible
     assert disk.gamma > free.gamma  # and costs performance here (the open loop has |s| = 2 poles)
 
 

@@ -616,6 +616,13 @@ def _run_locked(plan: SweepPlan, ex, *, progress, retry_failed: bool) -> SweepSu
         interrupted = True
         raise
     finally:
+        # a case stored just as the interrupt arrived (its record written, its row not yet taken)
+        # is finished: metrics.csv must hold exactly the folder's valid records
+        for c in plan.cases:
+            if c.case_id not in rows:
+                row, _ = load_completed(plan.cases_dir, c.case_id, c.config_hash)
+                if row is not None:
+                    rows[c.case_id] = row  # as read at the start (load_completed)
         csv = sync_csv()
     mine_rows = [rows[c.case_id] for c in plan.cases if c.case_id in rows]
     return SweepSummary(
