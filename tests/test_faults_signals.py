@@ -20,7 +20,7 @@ import pytest
 
 from wtftc.sim.sweep import folder_status
 
-ARGS = ["simulate", "--scenario", "nominal7,fault15", "--controller", "reference", "--duration", "1000",
+ARGS = ["simulate", "--scenario", "nominal7,fault15", "--controller", "reference", "--duration", "3000",
         "--seeds", "3", "-j", "2"]
 
 

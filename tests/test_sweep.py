@@ -131,7 +131,7 @@ def _cli(*args, **kw):
 
 def test_sigint_to_the_parent_then_resume_equals_uninterrupted(tmp_path):
     args = ["simulate", "--scenario", "nominal7,fault15", "--controller", "reference",
-            "--duration", "1000", "--seeds", "4", "-j", "2"]  # long enough that a SIGINT lands mid-sweep
+            "--duration", "5000", "--seeds", "4", "-j", "2"]  # ~0.6 s a case: a SIGINT lands mid-sweep even on a loaded CI machine
     ref = _cli(*args, "--out", str(tmp_path / "ref"))
     assert ref.wait(timeout=600) == 0, ref.stderr.read()
     out = tmp_path / "int"
