@@ -123,9 +123,18 @@ def test_sigkill_of_a_worker_loses_nothing(serial_run, tmp_path):
     pd.testing.assert_frame_equal(_metrics(tmp_path), _metrics(serial_run), check_exact=True)
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT at its default. A process that inherits SIGINT ignored
+    (a POSIX background job, or a pytest-xdist worker where some code ignored it) keeps it
+    ignored, and Python then installs no KeyboardInterrupt handler: the CLI rightly honours that,
+    so the test must not depend on what its own process inherited."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _cli(*args, **kw):
     env = dict(os.environ, MPLBACKEND="Agg")
     return subprocess.Popen([sys.executable, "-m", "wtftc.cli", *args], cwd=kw.get("cwd", REPO), env=env,
+                            preexec_fn=_default_sigint,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
