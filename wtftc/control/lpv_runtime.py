@@ -305,10 +305,11 @@ def tustin_coefficients(X, Y, Ah, Bh, Ch, Dh, A, B2, C2) -> list[list[np.ndarray
 
 @nb.njit(cache=True)
 def _lu_solve(lu, piv, b):
-    """Solve with the factors of :func:`_lu_factor`; ``b`` is overwritten with the solution."""
+    """Solve with the factors of :func:`_lu_factor_flat` (``lu`` n x n, pivots ``piv`` as ints or
+    floats); ``b`` is overwritten with the solution."""
     n = lu.shape[0]
     for k in range(n):
-        p = piv[k]
+        p = int(piv[k])
         if p != k:
             tmp = b[k]
             b[k] = b[p]
@@ -400,9 +401,8 @@ def _poly6(params, off, m, w, o_out):
 
 @nb.njit(cache=True)
 def _lu_factor_flat(w, o, n, o_piv):
-    """:func:`_lu_factor` on the n x n block of ``w`` at ``o`` (row-major); pivots at ``o_piv`` (floats).
-
-    Same operations in the same order as :func:`_lu_factor`, on views (indices provably >= 0:
+    """In-place LU factorisation with partial pivoting of the n x n block of ``w`` at ``o``
+    (row-major); the row swaps at ``o_piv`` (as floats). Works on views (indices provably >= 0:
     no negative-index wraparound in the loops)."""
     a = w[o : o + n * n].reshape((n, n))
     piv = w[o_piv : o_piv + n]
@@ -430,25 +430,7 @@ def _lu_factor_flat(w, o, n, o_piv):
 @nb.njit(cache=True)
 def _lu_solve_flat(w, o, n, o_piv, b, ob):
     """:func:`_lu_solve` with the factors of :func:`_lu_factor_flat`; b[ob:ob+n] is overwritten."""
-    lu = w[o : o + n * n].reshape((n, n))
-    piv = w[o_piv : o_piv + n]
-    x = b[ob : ob + n]
-    for k in range(n):
-        p = int(piv[k])
-        if p != k:
-            tmp = x[k]
-            x[k] = x[p]
-            x[p] = tmp
-    for i in range(n):
-        s = x[i]
-        for j in range(i):
-            s -= lu[i, j] * x[j]
-        x[i] = s
-    for i in range(n - 1, -1, -1):
-        s = x[i]
-        for j in range(i + 1, n):
-            s -= lu[i, j] * x[j]
-        x[i] = s / lu[i, i]
+    _lu_solve(w[o : o + n * n].reshape((n, n)), w[o_piv : o_piv + n], b[ob : ob + n])
 
 
 @nb.njit(cache=True)

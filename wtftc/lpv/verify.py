@@ -174,14 +174,7 @@ def hinf_norm(A, B, C, D, rtol: float = 1e-6, lower: float = 0.0) -> tuple[float
         G = C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B) + D
         lo = max(lo, float(np.linalg.svd(G, compute_uv=False).max()))
     if lower > 0.0 and lo > 0.0 and not _has_imag_eig(A, B, C, D, lo * (1.0 + _SWEEP_BRACKET)):
-        hi = lo * (1.0 + _SWEEP_BRACKET)
-        while hi - lo > rtol * hi:
-            mid = 0.5 * (lo + hi)
-            if _has_imag_eig(A, B, C, D, mid):
-                lo = mid
-            else:
-                hi = mid
-        return lo, hi
+        return _bisect(A, B, C, D, lo, lo * (1.0 + _SWEEP_BRACKET), rtol)
     hi = max(2.0 * lo, 1e-12)
     for _ in range(200):
         if not _has_imag_eig(A, B, C, D, hi):
@@ -189,7 +182,12 @@ def hinf_norm(A, B, C, D, rtol: float = 1e-6, lower: float = 0.0) -> tuple[float
         hi *= 2.0
     else:
         return lo, float("inf")
-    lo = max(lo, 1e-300)
+    return _bisect(A, B, C, D, max(lo, 1e-300), hi, rtol)
+
+
+def _bisect(A, B, C, D, lo: float, hi: float, rtol: float) -> tuple[float, float]:
+    """Bisection on the level between ``lo`` (a crossing, or a lower bound) and ``hi`` (no
+    crossing) until hi - lo <= rtol*hi; :func:`hinf_norm`'s two brackets share it."""
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
         if _has_imag_eig(A, B, C, D, mid):
