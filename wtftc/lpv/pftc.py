@@ -869,15 +869,14 @@ def synthesize_pftc(
         picked = st
     fixed = first
     more = passive.method != "two_step" and passive.refine_iterations > 0  # step 2 is then only a start
-    if direct_robust:
-        step = PFTCStep(f"fixed-{fixed}", "skipped", float("nan"))  # sequential_start: robust
-    else:
+    step = None  # sequential_start robust: no reliable step 2
+    if not direct_robust:
         value = _pair(picked.values, fixed)
         step = run(lambda s: solve_fixed(plant, structure, s, fixed=fixed, value=value, gamma=rule),
                    start_only=more)
     phase_rule = rule
     robust_start = False
-    if not step.has_solution and passive.method == "sequential" and not passive.robust:
+    if (step is None or not step.has_solution) and passive.method == "sequential" and not passive.robust:
         # no reliable start: the robust two-step, then robust convex-concave steps down to gamma <= gamma_f
         robust_start = True
         phase_rule = _gamma_rule(d_n, d_f, passive.model_copy(update={"robust": True}))
