@@ -63,6 +63,8 @@ table1: $(STAMP)
 	$(BIN)/wtftc simulate --study constant_winds
 	$(BIN)/wtftc simulate --study discretization
 	$(BIN)/wtftc table --study discretization
+	$(BIN)/wtftc simulate --study discretization_seeds
+	$(BIN)/python tools/tustin_zoh_pairs.py results/discretization_seeds
 	$(BIN)/wtftc plot fig5 --study table1
 	$(BIN)/wtftc simulate --study airsweep
 	$(BIN)/wtftc plot sweep --study airsweep --out results/table1/air_content_sweep.png

@@ -46,7 +46,9 @@ BAD_CASES = {
     "unit_slip_efficiency_percent": (4, "generator.efficiency", "looks like percent"),
     "unit_slip_omega_3p_hz": (6, "weights.omega_3p", "looks like Hz"),
     "unknown_scenario_name": (6, "scenarios[1]", "did you mean 'fault15'? expected one of: "),
-    "unknown_controller_name": (5, "controllers[1]", "expected one of: aftc, aftc_oracle, aftc_zoh, benchmark_pi, pftc, pftc_gf3, pftc_oracle_wind, pftc_oracle_wind_zoh, pftc_robust, pftc_robust_zoh, pftc_zoh, reference, reference_scheduled, rosco"),
+    # every shipped controller, in the loader's order (not a pinned copy that goes stale with each new config)
+    "unknown_controller_name": (5, "controllers[1]", "expected one of: " + ", ".join(
+        sorted(p.stem for p in (ROOT / "configs" / "controllers").glob("*.yaml")))),
     "unknown_turbine_name": (3, "turbine", "unknown turbine 'sloth2011'"),
     "unknown_controller_type": (3, "type", "expected one of: 'reference', 'lpv'"),
     "duplicate_key": (6, "rotor_inertia", "duplicate key (first at line 4"),

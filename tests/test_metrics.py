@@ -66,6 +66,7 @@ def _fake_result(span=100.0, n=1001, amp=0.5, rated=162.0):
         omega_g=rated + e,
         beta=beta,
         P_g=np.full(n, 4.8e6),
+        tower_x=0.3 + 0.02 * np.sin(2.0 * t),
         ise_omega_g=integral_of_square(t, e),
         ise_beta_dot=integral_of_squared_rate(t, np.degrees(beta[:, 0])),
         t_end=span,
@@ -86,6 +87,8 @@ def test_run_metrics_from_a_synthetic_run():
     assert m["pitch_travel"] == pytest.approx(40.0, rel=1e-3)
     assert m["rms_pitch_rate"] == pytest.approx(2 * math.pi * 0.1 / math.sqrt(2), rel=1e-3)
     assert m["ise_omega_g"] == res.ise_omega_g
+    # the static deflection does not count; a 2 cm sine has std 2 cm/sqrt(2)
+    assert m["std_tower_x"] == pytest.approx(0.02 / math.sqrt(2), rel=1e-3)
 
 
 def test_run_metrics_no_overspeed_is_zero():

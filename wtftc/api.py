@@ -439,7 +439,7 @@ class Controller:
         >>> c = wtftc.read_controller(aftc_path)
         >>> G = c.to_statespace({"theta_op": 20.0, "theta_f": 100.0}, units="SI")
         >>> G.input_labels, G.output_labels, G.nstates
-        (['omega_g', 'omega_r', 'beta'], ['beta_ref'], 9)
+        (['omega_g', 'omega_r', 'beta'], ['beta_ref'], 11)
         >>> c.to_statespace({"theta_op": 30.0, "theta_f": 100.0})
         Traceback (most recent call last):
         ...

@@ -46,6 +46,7 @@ from wtftc.control.fault_estimator_settings import FaultEstimatorSettings
 from wtftc.errors import ConfigError
 from wtftc.lpv.settings import (
     LPVLyapunov,
+    LPVModelSettings,
     LPVPassive,
     LPVScaling,
     LPVScheduling,
@@ -65,6 +66,7 @@ __all__ = [
     "LPVLyapunov",
     "LPVSolver",
     "LPVScaling",
+    "LPVModelSettings",
     "LPVRuntime",
     "LPVPassive",
     "LPVControllerConfig",
@@ -209,6 +211,7 @@ class LPVControllerConfig(Frozen):
     fault_tolerance: Literal["active", "passive"] = Field(description="AFTC: active; PFTC: passive (required)")
     weights: LPVWeights = LPVWeights()
     scheduling: LPVScheduling = LPVScheduling()
+    model: LPVModelSettings = LPVModelSettings()
     lyapunov: LPVLyapunov = LPVLyapunov()
     solver: LPVSolver = LPVSolver()
     scaling: LPVScaling = LPVScaling()

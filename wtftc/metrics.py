@@ -56,6 +56,7 @@ METRIC_UNITS: dict[str, str] = {
     "pitch_travel": "deg",  # int |beta_dot| dt, blade mean, decimated true pitch
     "mean_power": "W",  # mean P_g, decimated
     "std_power": "W",
+    "std_tower_x": "m",  # std of the tower-top fore-aft displacement, decimated (0 with a rigid tower)
     "simulated_time": "s",  # t_end of the run
 }
 METRIC_COLUMNS: tuple[str, ...] = tuple(METRIC_UNITS)
@@ -135,6 +136,7 @@ def run_metrics(result: Any, rated_generator_speed: float) -> dict[str, float]:
         beta_deg = beta_deg[:, None]
     travel = float(np.mean([total_variation(beta_deg[:, i]) for i in range(beta_deg.shape[1])]))
     p = np.asarray(result.P_g, float)
+    xt = np.asarray(getattr(result, "tower_x", None) if getattr(result, "tower_x", None) is not None else [], float)
     finite = np.isfinite(e)
     over = float(max(np.max(e[finite]), 0.0)) if finite.any() else math.nan
     return {
@@ -148,5 +150,6 @@ def run_metrics(result: Any, rated_generator_speed: float) -> dict[str, float]:
         "pitch_travel": travel,
         "mean_power": float(np.nanmean(p)) if p.size else math.nan,
         "std_power": float(np.nanstd(p)) if p.size else math.nan,
+        "std_tower_x": float(np.nanstd(xt)) if xt.size else math.nan,
         "simulated_time": t_end,
     }

@@ -16,6 +16,9 @@ scheduling:                        # paper Sec. III-A
   wind_rate_m_s2: [-2.0, 2.0]      # [m/s^2]
   fault_range: [32.8329, 123.4321] # omega_n^2 [rad^2/s^2] = [5.73^2, 11.11^2]
   fault_rate: [0.0, 0.0]           # [rad^2/s^3]
+model:                             # the design model (docs/lpv.md, "Design model")
+  tower: turbine                   # with the turbine's fore-aft tower mode (0.32 Hz, 1 % damping), which our plant
+                                   # has and the paper's model lacks; rigid = the paper's model (aftc_rigid, pftc_rigid)
 lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works best
 solver:
   name: clarabel

@@ -1,6 +1,6 @@
 # PFTC: passive fault-tolerant LPV controller, scheduled on the estimated wind only; the fault is unmeasured (paper Sec. III-D).
 # The default PFTC: designed at the paper's ratio gamma_f / gamma_AFTC = 1.8 (issue 12).
-# weights, scheduling, lyapunov, solver and scaling are IDENTICAL to aftc.yaml (paper: same performance
+# weights, scheduling, model, lyapunov, solver and scaling are IDENTICAL to aftc.yaml (paper: same performance
 # specification for a direct comparison); tests/test_pftc.py::test_pftc_spec_equals_aftc_spec checks it
 name: pftc
 type: lpv
@@ -19,6 +19,9 @@ scheduling:                        # paper Sec. III-A
   wind_rate_m_s2: [-2.0, 2.0]      # [m/s^2]
   fault_range: [32.8329, 123.4321] # omega_n^2 [rad^2/s^2] = [5.73^2, 11.11^2]
   fault_rate: [0.0, 0.0]           # [rad^2/s^3]
+model:                             # the design model (docs/lpv.md, "Design model")
+  tower: turbine                   # with the turbine's fore-aft tower mode (0.32 Hz, 1 % damping), which our plant
+                                   # has and the paper's model lacks; rigid = the paper's model (aftc_rigid, pftc_rigid)
 lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works best
 solver:
   name: clarabel
@@ -40,8 +43,9 @@ runtime:
   fault_source: estimator
   discretization: tustin
 passive:                           # used by the PFTC only (docs/pftc.md, "Shared spec" and "Paper ratio")
-  gamma_f: 1.40                    # [-] the paper's ratio: gamma_f = 1.8 x gamma_AFTC (paper: 1 / 0.556 = 1.8; our
-                                   # AFTC certifies 0.7788, so 1.8 x 0.7788 = 1.40); tests/test_pftc_paper_ratio.py
+  gamma_f: 1.41                    # [-] the paper's ratio: gamma_f = 1.8 x gamma_AFTC rounded down to 0.01 (paper:
+                                   # 1 / 0.556 = 1.8; our AFTC certifies 0.7888, so 1.8 x 0.7888 = 1.42 -> 1.41; on the
+                                   # rigid model 0.7790 -> 1.40, pftc_rigid); tests/test_pftc_paper_ratio.py
                                    # checks the ratio against the shipped AFTC. The old gamma_f = 3 design is pftc_gf3
   init: Y                          # fix Y from step 1 ((21)/relaxation)
   step1: relaxation                # step-1 matrix from the convex relaxation of (19) (X*A^Delta*Y free)

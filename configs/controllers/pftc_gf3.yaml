@@ -1,7 +1,7 @@
 # The PFTC shipped before issue 12, kept as a named variant: gamma_f = 3 and the paper's two-step method.
 # gamma_f / gamma_AFTC = 3.9 against the paper's 1.8, so the faulty end is much looser than the paper's spec.
 # passive fault-tolerant LPV controller, scheduled on the estimated wind only; the fault is unmeasured (paper Sec. III-D)
-# weights, scheduling, lyapunov, solver and scaling are IDENTICAL to aftc.yaml (paper: same performance
+# weights, scheduling, model, lyapunov, solver and scaling are IDENTICAL to aftc.yaml (paper: same performance
 # specification for a direct comparison); tests/test_pftc.py::test_pftc_spec_equals_aftc_spec checks it
 name: pftc_gf3
 type: lpv
@@ -20,6 +20,9 @@ scheduling:                        # paper Sec. III-A
   wind_rate_m_s2: [-2.0, 2.0]      # [m/s^2]
   fault_range: [32.8329, 123.4321] # omega_n^2 [rad^2/s^2] = [5.73^2, 11.11^2]
   fault_rate: [0.0, 0.0]           # [rad^2/s^3]
+model:                             # the design model (docs/lpv.md, "Design model")
+  tower: turbine                   # with the turbine's fore-aft tower mode (0.32 Hz, 1 % damping), which our plant
+                                   # has and the paper's model lacks; rigid = the paper's model (aftc_rigid, pftc_rigid)
 lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works best
 solver:
   name: clarabel

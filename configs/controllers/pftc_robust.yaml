@@ -1,6 +1,6 @@
 # PFTC: passive fault-tolerant LPV controller, scheduled on the estimated wind only; the fault is unmeasured (paper Sec. III-D).
 # The robust PFTC: one gamma over the whole fault range, minimised (passive.robust), sequential method.
-# weights, scheduling, lyapunov, solver and scaling are IDENTICAL to aftc.yaml (paper: same performance
+# weights, scheduling, model, lyapunov, solver and scaling are IDENTICAL to aftc.yaml (paper: same performance
 # specification for a direct comparison); tests/test_pftc.py::test_pftc_spec_equals_aftc_spec checks it
 name: pftc_robust
 type: lpv
@@ -19,6 +19,9 @@ scheduling:                        # paper Sec. III-A
   wind_rate_m_s2: [-2.0, 2.0]      # [m/s^2]
   fault_range: [32.8329, 123.4321] # omega_n^2 [rad^2/s^2] = [5.73^2, 11.11^2]
   fault_rate: [0.0, 0.0]           # [rad^2/s^3]
+model:                             # the design model (docs/lpv.md, "Design model")
+  tower: turbine                   # with the turbine's fore-aft tower mode (0.32 Hz, 1 % damping), which our plant
+                                   # has and the paper's model lacks; rigid = the paper's model (aftc_rigid, pftc_rigid)
 lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works best
 solver:
   name: clarabel

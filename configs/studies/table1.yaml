@@ -3,8 +3,10 @@
 name: table1
 description: "Sloth et al. (2010) Table I: AFTC, PFTC and reference PI at 7 % and 15 % air"
 turbine: sloth2010
-controllers: [aftc, pftc, pftc_gf3, reference, benchmark_pi]   # pftc: at the paper's gamma_f ratio; pftc_gf3: the PFTC shipped before
-                                   # issue 12 (gamma_f = 3); benchmark_pi: the benchmark gains (Kp = 4, Ki = 1), issue 14
+controllers: [aftc, pftc, pftc_gf3, aftc_rigid, pftc_rigid, reference, benchmark_pi]   # pftc: at the paper's gamma_f ratio;
+                                   # pftc_gf3: the PFTC shipped before issue 12 (gamma_f = 3); aftc_rigid, pftc_rigid: the
+                                   # shipped pair before issue 11's tower mode (the paper's rigid design model);
+                                   # benchmark_pi: the benchmark gains (Kp = 4, Ki = 1), issue 14
 scenarios: [nominal7, fault15]
 seeds: 1                           # the paper shows one run per case
 root_seed: 2010                    # recorded with the results

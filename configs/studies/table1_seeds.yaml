@@ -4,8 +4,9 @@
 name: table1_seeds
 description: "Table I over 5 seeds (mean +- 95 % CI): is AFTC vs PFTC more than seed noise?"
 turbine: sloth2010
-controllers: [aftc, pftc, pftc_gf3, pftc_robust, reference, benchmark_pi]   # the PFTC designs of issue 12 (wtftc table
-                                   # --gamma: certified gamma next to these metrics); benchmark_pi: Kp = 4, Ki = 1 (issue 14)
+controllers: [aftc, pftc, pftc_gf3, pftc_robust, aftc_rigid, pftc_rigid, reference, benchmark_pi]   # the PFTC designs of
+                                   # issue 12 (wtftc table --gamma: certified gamma next to these metrics); *_rigid: the
+                                   # paper's rigid design model (issue 11); benchmark_pi: Kp = 4, Ki = 1 (issue 14)
 scenarios: [nominal7, fault15]
 seeds: 5                           # five wind/noise realisations: 95 % CIs on every ratio
 root_seed: 2010                    # recorded with the results

@@ -37,8 +37,8 @@ class Design:
 
 def model_from_config(cfg, turbine, surface) -> LPVModel:
     """The LPV model for an :class:`wtftc.config.LPVControllerConfig`: its own
-    ``weights``, ``scaling`` and ``scheduling`` blocks reach the model unchanged."""
-    return build_lpv_model(turbine, surface, cfg.weights, cfg.scaling, cfg.scheduling)
+    ``weights``, ``scaling``, ``scheduling`` and ``model`` blocks reach the model unchanged."""
+    return build_lpv_model(turbine, surface, cfg.weights, cfg.scaling, cfg.scheduling, cfg.model)
 
 
 def design_controller(cfg, turbine, surface, progress=None) -> Design:

@@ -14,6 +14,12 @@ Physical states (deviations, SI)::
     7 x_S [rad]   W_S state, W_S = k_S/(s + eps_S) on omega_g,e        (26)
     8 x_M [rad]   W_M state, W_M = k_M*s/(s/(10*omega_3P) + 1) on beta_ref (26)
 
+With ``model.tower: turbine`` (and a turbine whose tower is enabled) two more,
+the first fore-aft tower mode of :mod:`wtftc.turbine.tower`, which the paper's
+model does not have::
+
+    9 x_t [m]     tower-top displacement     10 x_t' [m/s]  tower-top velocity
+
 The time delay t_d of (5) is modelled as the first-order lag u_d: then the
 pitch reference u enters only through u_d_dot = (u - u_d)/t_d and B2 is
 constant, while omega_n^2 multiplies the *state* u_d in A (docs/design-notes.md, section 2).
@@ -28,7 +34,14 @@ Equations (T_g is constant at full load, so its deviation is zero)::
     beta_ddot = -c(theta_f)*beta_dot - theta_f*beta + theta_f*u_d               (5), theta_f = omega_n^2
     u_d_dot = (u - u_d)/t_d
 
-with a_w, a_b, a_v = dT_a/domega_r, dT_a/dbeta, dT_a/dv fitted affinely in v
+and, with the tower mode, the blades see the relative wind x_D - x_t', so (2) gains
+-a_v*x_t' and the thrust F (f_w, f_b, f_v = dF/domega_r, dF/dbeta, dF/dv) drives the tower::
+
+    x_t_dot = x_t'
+    m_t*x_t'_dot = -m_t*omega_t^2*x_t - 2*zeta_t*omega_t*m_t*x_t' + f_w*omega_r + f_b*beta
+                   + f_v*(x_D - x_t')                                          tower, linearised
+
+with a_w, a_b, a_v (and f_w, f_b, f_v) = dT_a/domega_r, ... fitted affinely in v
 over the wind range, and c = 2*zeta*omega_n fitted affinely in omega_n^2 over
 alpha in [0, 1] (6). Both fit errors are reported in :attr:`LPVModel.fit`.
 
@@ -65,7 +78,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wtftc.lpv.plant import AffinePlant
-from wtftc.lpv.settings import LPVScaling, LPVScheduling, LPVWeights
+from wtftc.lpv.settings import LPVModelSettings, LPVScaling, LPVScheduling, LPVWeights
 from wtftc.params import Turbine
 from wtftc.turbine.drivetrain import drive_train_matrices
 from wtftc.turbine.operating_point import operating_point
@@ -78,6 +91,7 @@ __all__ = [
     "pitch_damping_fit",
     "physical_matrices",
     "STATE_NAMES",
+    "TOWER_STATE_NAMES",
     "W_NAMES",
     "Z_NAMES",
     "Y_NAMES",
@@ -85,6 +99,8 @@ __all__ = [
 
 STATE_NAMES = ("omega_r", "omega_g", "theta_delta", "beta", "beta_dot", "u_d", "x_D", "x_S", "x_M")
 STATE_UNITS = ("rad/s", "rad/s", "rad", "rad", "rad/s", "rad", "m/s", "rad", "rad")
+TOWER_STATE_NAMES = ("x_t", "x_t_dot")  # appended with model.tower: turbine
+TOWER_STATE_UNITS = ("m", "m/s")
 W_NAMES = ("wind", "noise_omega_g", "noise_omega_r", "noise_beta")
 Z_NAMES = ("z_S", "z_M")
 Y_NAMES = ("omega_g", "omega_r", "beta")
@@ -94,13 +110,15 @@ PARAM_NAMES = ("theta_op", "theta_f")
 PARAM_UNITS = ("m/s", "rad^2/s^2")
 
 
-def state_scaling(scaling: LPVScaling) -> np.ndarray:
-    """Diagonal of T (x = T*x_s) in :data:`STATE_NAMES` order [state units], docs/design-notes.md section 4."""
+def state_scaling(scaling: LPVScaling, tower: bool = False) -> np.ndarray:
+    """Diagonal of T (x = T*x_s) in :data:`STATE_NAMES` order (then :data:`TOWER_STATE_NAMES` when
+    ``tower``) [state units], docs/design-notes.md section 4."""
     b = math.radians(scaling.beta_deg)
-    return np.array(
-        [scaling.omega_r, scaling.omega_g, scaling.theta_delta, b, math.radians(scaling.beta_dot_deg_s), b,
+    t = [scaling.omega_r, scaling.omega_g, scaling.theta_delta, b, math.radians(scaling.beta_dot_deg_s), b,
          scaling.weight_states, scaling.weight_states, b]
-    )
+    if tower:
+        t += [scaling.tower_x_m, scaling.tower_v_m_s]
+    return np.array(t)
 
 
 @dataclass(frozen=True)
@@ -123,22 +141,24 @@ def _fit(name: str, x: np.ndarray, f: np.ndarray) -> AffineFit:
     return AffineFit(name, float(c0), float(c1), float(err.max()), float(err.max() / np.abs(f).max()))
 
 
-def aero_fit(turbine: Turbine, surface, v_range=(18.0, 25.0), n: int = 57) -> tuple[dict[str, AffineFit], dict]:
-    """Affine fits in v of dT_a/domega_r, dT_a/dbeta, dT_a/dv along the trajectory.
+#: The thrust derivatives the tower mode needs (:class:`wtftc.turbine.operating_point.OperatingPoint`).
+THRUST_KEYS = ("dF_domega_r", "dF_dbeta", "dF_dv")
 
-    Returns the fits and the sampled trajectory (``v``, ``beta`` [rad], the three
+
+def aero_fit(turbine: Turbine, surface, v_range=(18.0, 25.0), n: int = 57,
+             thrust: bool = False) -> tuple[dict[str, AffineFit], dict]:
+    """Affine fits in v of dT_a/domega_r, dT_a/dbeta, dT_a/dv along the trajectory
+    (and of dF/domega_r, dF/dbeta, dF/dv when ``thrust``).
+
+    Returns the fits and the sampled trajectory (``v``, ``beta`` [rad], the
     partial derivatives).
     """
     v = np.linspace(v_range[0], v_range[1], n)
     ops = [operating_point(float(x), turbine, surface) for x in v]
-    traj = {
-        "v": v,
-        "beta": np.array([o.beta for o in ops]),
-        "dTa_domega_r": np.array([o.dTa_domega_r for o in ops]),
-        "dTa_dbeta": np.array([o.dTa_dbeta for o in ops]),
-        "dTa_dv": np.array([o.dTa_dv for o in ops]),
-    }
-    fits = {k: _fit(k, v, traj[k]) for k in ("dTa_domega_r", "dTa_dbeta", "dTa_dv")}
+    keys = ("dTa_domega_r", "dTa_dbeta", "dTa_dv") + (THRUST_KEYS if thrust else ())
+    traj = {"v": v, "beta": np.array([o.beta for o in ops])}
+    traj.update({k: np.array([getattr(o, k) for o in ops]) for k in keys})
+    fits = {k: _fit(k, v, traj[k]) for k in keys}
     return fits, traj
 
 
@@ -159,11 +179,14 @@ def physical_matrices(
     a_v: float,
     theta_f: float,
     damping: float,
+    thrust: tuple[float, float, float] | None = None,
 ) -> tuple[np.ndarray, ...]:
     """Frozen generalised plant (A, B1, B2, C1, C2, D11, D12, D21) in physical units.
 
     ``a_w, a_b, a_v`` are dT_a/domega_r [N m s/rad], dT_a/dbeta [N m/rad],
     dT_a/dv [N s]; ``theta_f`` = omega_n^2 [rad^2/s^2]; ``damping`` = 2*zeta*omega_n [rad/s].
+    ``thrust`` = (dF/domega_r [N s/rad], dF/dbeta [N/rad], dF/dv [N s/m]) adds the tower mode of
+    ``turbine.tower`` as states 9, 10 (module docstring); None: the paper's rigid tower.
     """
     d = turbine.drive_train
     jr, ng = d.rotor_inertia, d.gear_ratio
@@ -172,7 +195,7 @@ def physical_matrices(
     w3p = weights.omega_3p or 3.0 * turbine.generator.rated_speed / ng
     aD = 1.5 * w3p
     bM = 10.0 * w3p
-    n = 9
+    n = 9 if thrust is None else 11
     A = np.zeros((n, n))
     A[:3, :3] = a_dt  # (2)-(4)
     A[0, 3] = a_b / jr  # (2): dT_a/dbeta, (1) linearised
@@ -186,6 +209,17 @@ def physical_matrices(
     A[7, 1] = 1.0  # W_S (26): x_S_dot = -eps*x_S + omega_g,e (measured, Fig. 4)
     A[7, 7] = -weights.eps_S
     A[8, 8] = -bM  # W_M (26)
+    if thrust is not None:  # tower, linearised (module docstring)
+        f_w, f_b, f_v = thrust
+        tw = turbine.tower
+        mt = tw.modal_mass
+        A[0, 10] = -a_v / jr  # (2): the relative wind x_D - x_t'
+        A[9, 10] = 1.0
+        A[10, 9] = -(tw.omega**2)
+        A[10, 10] = -2.0 * tw.damping_ratio * tw.omega - f_v / mt
+        A[10, 0] = f_w / mt
+        A[10, 3] = f_b / mt
+        A[10, 6] = f_v / mt
     B1 = np.zeros((n, 4))
     B1[6, 0] = aD * weights.disturbance_gain_m_s
     B1[7, 1] = weights.noise_omega_g  # W_S sees the measured speed error y_g = omega_g + W_N,g*n_g
@@ -237,6 +271,7 @@ class LPVModel:
     trajectory: dict
     weights: LPVWeights
     operating: dict = field(default_factory=dict)
+    state_names: tuple[str, ...] = STATE_NAMES
 
     @property
     def centres(self) -> np.ndarray:
@@ -270,20 +305,25 @@ def build_lpv_model(
     weights: LPVWeights | None = None,
     scaling: LPVScaling | None = None,
     scheduling: LPVScheduling | None = None,
+    model: LPVModelSettings | None = None,
 ) -> LPVModel:
     """Linearise, fit and assemble the affine generalised plant (11) with one state scaling.
 
-    ``weights``, ``scaling`` and ``scheduling`` are the config blocks of the
-    same names (:mod:`wtftc.lpv.settings`; defaults if None).
+    ``weights``, ``scaling``, ``scheduling`` and ``model`` are the config blocks of the
+    same names (:mod:`wtftc.lpv.settings`; defaults if None). ``model.tower: turbine``
+    adds the turbine's tower mode when ``turbine.tower.enabled`` (else the model is rigid, as
+    the plant it is for).
     The affine coefficients in the normalised parameters are exact for the
     fitted functions: with p = c + h*p_tilde, f(p) = (c0 + c1*c) + (c1*h)*p_tilde.
     """
     weights = weights or LPVWeights()
     scaling = scaling or LPVScaling()
     scheduling = scheduling or LPVScheduling()
+    model = model or LPVModelSettings()
+    tower = model.tower == "turbine" and turbine.tower.enabled
     wind_range, wind_rate = scheduling.wind_range_m_s, scheduling.wind_rate_m_s2
     fault_range, fault_rate = scheduling.fault_range, scheduling.fault_rate
-    fits, traj = aero_fit(turbine, surface, wind_range)
+    fits, traj = aero_fit(turbine, surface, wind_range, thrust=tower)
     dfit = pitch_damping_fit(turbine)
     (v_lo, v_hi), (f_lo, f_hi) = wind_range, fault_range
     cv, hv = (v_lo + v_hi) / 2, (v_hi - v_lo) / 2
@@ -293,13 +333,14 @@ def build_lpv_model(
         return physical_matrices(
             turbine, weights,
             fits["dTa_domega_r"](v), fits["dTa_dbeta"](v), fits["dTa_dv"](v), tf, dfit(tf),
+            tuple(fits[k](v) for k in THRUST_KEYS) if tower else None,
         )
 
     # affine in (v, theta_f) by construction: coefficients from differences
     P0 = mats(cv, cf)
     Pv = mats(cv + hv, cf)
     Pf = mats(cv, cf + hf)
-    T = state_scaling(scaling)
+    T = state_scaling(scaling, tower)
     T_u = np.array([math.radians(1.0)])
     T_y = np.array([1.0, 0.01, math.radians(1.0)])
     Td, Ti = np.diag(T), np.diag(1.0 / T)
@@ -348,4 +389,5 @@ def build_lpv_model(
         trajectory=traj,
         weights=weights,
         operating={"omega_r": op.omega_r, "omega_g": op.omega_g, "T_g": op.T_g},
+        state_names=STATE_NAMES + (TOWER_STATE_NAMES if tower else ()),
     )

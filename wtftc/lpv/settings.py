@@ -1,7 +1,7 @@
 """Settings of the LPV design, declared once: the config blocks of an LPV controller.
 
 Each class is a block of ``configs/controllers/*.yaml`` (``weights``,
-``scheduling``, ``lyapunov``, ``solver``, ``scaling``, ``passive``).
+``scheduling``, ``model``, ``lyapunov``, ``solver``, ``scaling``, ``passive``).
 :class:`wtftc.config.LPVControllerConfig` holds them, and the very same
 objects reach the model (:func:`wtftc.lpv.model.build_lpv_model`), the
 synthesis (:func:`wtftc.lpv.synthesis.synthesize`) and the PFTC procedure
@@ -35,6 +35,7 @@ __all__ = [
     "Pair",
     "LPVWeights",
     "LPVScheduling",
+    "LPVModelSettings",
     "LPVLyapunov",
     "LPVSolver",
     "LPVScaling",
@@ -96,6 +97,17 @@ class LPVScheduling(Frozen):
         if problems:
             raise ValueError("; ".join(problems))
         return self
+
+
+class LPVModelSettings(Frozen):
+    """What the design model contains beyond the paper's (Sec. II), docs/lpv.md "Design model"."""
+
+    tower: Literal["turbine", "rigid"] = Field(
+        "turbine",
+        description="turbine: the turbine's first fore-aft tower mode (x_t, x_t') with the thrust's "
+        "linearisation, when the turbine has one (tower.enabled; our plant has it, issue 11); rigid: no "
+        "tower mode, the paper's model (Sec. II); docs/lpv.md \"Design model\"",
+    )
 
 
 class LPVLyapunov(Frozen):
@@ -168,6 +180,8 @@ class LPVScaling(Frozen):
     beta_deg: float = Field(1.0, gt=0, description="pitch scale [deg] (also of the input lag state u_d and of x_M)")
     beta_dot_deg_s: float = Field(5.0, gt=0, description="pitch rate scale [deg/s]")
     weight_states: float = Field(1.0, gt=0, description="scale of the weight-filter states x_D, x_S [-]")
+    tower_x_m: float = Field(0.05, gt=0, description="tower-top displacement scale [m] (model.tower: turbine)")
+    tower_v_m_s: float = Field(0.1, gt=0, description="tower-top velocity scale [m/s] (model.tower: turbine)")
 
 
 class LPVPassive(Frozen):

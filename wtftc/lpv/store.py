@@ -148,8 +148,8 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
     from wtftc.lpv.model import (
         PARAM_NAMES,
         PARAM_UNITS,
-        STATE_NAMES,
         STATE_UNITS,
+        TOWER_STATE_UNITS,
         W_NAMES,
         Y_NAMES,
         Y_UNITS,
@@ -233,8 +233,9 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
             sc["T"] = model.T
             sc["T_u"] = model.T_u
             sc["T_y"] = model.T_y
-            sc.attrs["state_names"] = json.dumps(list(STATE_NAMES))
-            sc.attrs["state_units"] = json.dumps(list(STATE_UNITS))
+            sc.attrs["state_names"] = json.dumps(list(model.state_names))
+            sc.attrs["state_units"] = json.dumps(
+                list(STATE_UNITS + (TOWER_STATE_UNITS if len(model.state_names) > len(STATE_UNITS) else ())))
             sc.attrs["w_names"] = json.dumps(list(W_NAMES))
             sc.attrs["z_names"] = json.dumps(list(Z_NAMES))
             sc.attrs["y_names"] = json.dumps(list(Y_NAMES))

@@ -15,6 +15,13 @@ the Cp surface:
     dT_a/domega_r = rho*A*v^3/(2*omega_r) * (Cp_lambda*R/v - Cp/omega_r)
     dT_a/dbeta    = rho*A*v^3/(2*omega_r) * Cp_beta
     dT_a/dv       = rho*A/(2*omega_r) * (3*v^2*Cp - v*omega_r*R*Cp_lambda)
+
+and of the thrust F = rho*A*v^2*Ct/2 (the tower's load, :mod:`wtftc.turbine.tower`), with the
+gradient of Ct by central differences on the same surface (:func:`ct_grad`):
+
+    dF/domega_r = rho*A/2 * v*R*Ct_lambda
+    dF/dbeta    = rho*A/2 * v^2*Ct_beta
+    dF/dv       = rho*A/2 * (2*v*Ct - omega_r*R*Ct_lambda)
 """
 
 from __future__ import annotations
@@ -24,10 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from wtftc.params import Turbine
-from wtftc.turbine.aero import CpSurface, cp_ct_grad
+from wtftc.turbine.aero import CpSurface, cp_ct_grad, ct
 from wtftc.turbine.drivetrain import steady_twist
 
-__all__ = ["OperatingPoint", "operating_point", "operating_trajectory", "steady_aero_torque"]
+__all__ = ["OperatingPoint", "operating_point", "operating_trajectory", "steady_aero_torque", "ct_grad"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +52,10 @@ class OperatingPoint:
     dTa_domega_r : float  [N m s/rad]
     dTa_dbeta : float  [N m/rad]
     dTa_dv : float  [N s]
+    F : float  rotor thrust [N]
+    dF_domega_r : float  [N s/rad]
+    dF_dbeta : float  [N/rad]
+    dF_dv : float  [N s/m]
     """
 
     v: float
@@ -57,6 +68,25 @@ class OperatingPoint:
     dTa_domega_r: float
     dTa_dbeta: float
     dTa_dv: float
+    F: float
+    dF_domega_r: float
+    dF_dbeta: float
+    dF_dv: float
+
+
+#: Central-difference steps of :func:`ct_grad`: lambda [-] and beta [rad].
+CT_GRAD_STEPS = (1e-5, 1e-6)
+
+
+def ct_grad(lam: float, beta: float, surface: CpSurface) -> tuple[float, float, float]:
+    """(Ct [-], dCt/dlambda [-], dCt/dbeta [1/rad]) at one point, by central differences of
+    :func:`wtftc.turbine.aero.ct` (the surface stores Cp's gradient, not Ct's); the steps
+    :data:`CT_GRAD_STEPS` are far below the spline's knot spacing, so the error is rounding-level."""
+    hl, hb = CT_GRAD_STEPS
+    c = float(ct(lam, beta, surface))
+    c_l = float((ct(lam + hl, beta, surface) - ct(lam - hl, beta, surface)) / (2.0 * hl))
+    c_b = float((ct(lam, beta + hb, surface) - ct(lam, beta - hb, surface)) / (2.0 * hb))
+    return c, c_l, c_b
 
 
 def steady_aero_torque(turbine: Turbine) -> tuple[float, float, float, float]:
@@ -134,6 +164,7 @@ def operating_point(v: float, turbine: Turbine, surface: CpSurface) -> Operating
     beta = _pitch_on_high_branch(lam, cp_req, surface, v)
     c, c_l, c_b, _ = (float(x) for x in cp_ct_grad(lam, beta, surface))
     k = q * v**3 / w_r
+    t_c, t_l, t_b = ct_grad(lam, beta, surface)
     dt = turbine.drive_train
     theta = steady_twist(dt, w_g, t_g)  # (3)
     return OperatingPoint(
@@ -147,6 +178,10 @@ def operating_point(v: float, turbine: Turbine, surface: CpSurface) -> Operating
         dTa_domega_r=k * (c_l * R / v - c / w_r),
         dTa_dbeta=k * c_b,
         dTa_dv=q / w_r * (3.0 * v**2 * c - v * w_r * R * c_l),
+        F=q * v**2 * t_c,
+        dF_domega_r=q * v * R * t_l,
+        dF_dbeta=q * v**2 * t_b,
+        dF_dv=q * (2.0 * v * t_c - w_r * R * t_l),
     )
 
 

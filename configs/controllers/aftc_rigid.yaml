@@ -1,0 +1,47 @@
+# The AFTC on the paper's rigid design model (model.tower: rigid): the shipped AFTC before issue 11's
+# tower finding, kept as a named variant (docs/lpv.md, "Design model").
+# AFTC: active fault-tolerant LPV controller, scheduled on the estimated wind and the diagnosed omega_n^2 (paper Sec. III-C)
+name: aftc_rigid
+type: lpv
+fault_tolerance: active
+weights:                           # paper Fig. 4, (25)-(27); values: docs/design-notes.md 3-4
+  k_S: 1.0                         # W_S = k_S/(s + eps_S) [-]; LPV engineer: crossover ~2.5 rad/s, PM 56 deg, GM 12 dB (docs/lpv.md)
+  eps_S: 0.01                      # [rad/s]
+  k_M: 0.2                         # W_M gain [1/deg] on beta_ref; LPV engineer (docs/lpv.md)
+  omega_3p: null                   # [rad/s]; null = 3 * omega_r,nom
+  disturbance_gain_m_s: 1.0        # W_D gain [m/s]
+  noise_omega_g: 0.016             # [rad/s]; the sensor std (paper II-E), docs/design-notes.md 3
+  noise_omega_r: 0.025             # [rad/s]
+  noise_beta_deg: 0.2              # [deg]
+scheduling:                        # paper Sec. III-A
+  wind_range_m_s: [18.0, 25.0]     # [m/s]
+  wind_rate_m_s2: [-2.0, 2.0]      # [m/s^2]
+  fault_range: [32.8329, 123.4321] # omega_n^2 [rad^2/s^2] = [5.73^2, 11.11^2]
+  fault_rate: [0.0, 0.0]           # [rad^2/s^3]
+model:                             # the design model (docs/lpv.md, "Design model")
+  tower: rigid                     # the paper's model: no tower mode (our plant has one: 0.32 Hz, 1 % damping)
+lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works best
+solver:
+  name: clarabel
+  options: {}
+  norm_bound: 1.0e4
+  pole_radius_rad_s: 150.0          # closed-loop poles in |s| < 150 rad/s: below half the 100 Hz Nyquist rate,
+                                    # pi/(2*0.01 s) = 157 rad/s, so the controller can run at 100 Hz (docs/lpv.md)
+  conditioning_resolve: true        # then re-solve at gamma = 1.03*gamma_opt for a well-conditioned I - X*Y
+  conditioning_slack: 0.03          # [-] the gamma back-off of that re-solve
+scaling:                           # per-unit state scaling, docs/design-notes.md 4
+  omega_r: 0.01                    # [rad/s]
+  omega_g: 1.0                     # [rad/s]
+  theta_delta: 4.0e-5              # [rad]
+  beta_deg: 1.0                    # [deg]
+  beta_dot_deg_s: 5.0              # [deg/s]
+  weight_states: 1.0               # [-]
+runtime:
+  wind_source: estimator
+  fault_source: estimator
+  discretization: tustin
+passive:                           # used by the PFTC only
+  gamma_f: 1.0
+  init: X
+  refine_iterations: 0
+  robust: false
