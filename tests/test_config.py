@@ -203,7 +203,8 @@ def test_controllers_resolve_to_the_union():
 
 def test_table1_study_is_resolved():
     st = config.load_study("table1")
-    assert list(st.controllers) == ["aftc", "pftc", "pftc_gf3", "reference", "benchmark_pi"]  # issues 12, 14
+    assert list(st.controllers) == ["aftc", "pftc", "pftc_gf3", "aftc_rigid", "pftc_rigid", "reference",
+                                    "benchmark_pi"]  # issues 11, 12, 14
     assert list(st.scenarios) == ["nominal7", "fault15"]
     assert isinstance(st.turbine, Turbine)
     assert st.duration == 5000.0 and all(s.duration == 5000.0 for s in st.scenarios.values())
