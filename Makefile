@@ -64,7 +64,7 @@ table1: $(STAMP)
 	$(BIN)/wtftc simulate --study discretization
 	$(BIN)/wtftc table --study discretization
 	$(BIN)/wtftc simulate --study discretization_seeds
-	$(BIN)/python tools/tustin_zoh_pairs.py results/discretization_seeds
+	$(BIN)/python tools/tustin_zoh_pairs.py results/discretization_seeds --plot results/discretization_seeds/tustin_zoh_seeds.png
 	$(BIN)/wtftc plot fig5 --study table1
 	$(BIN)/wtftc simulate --study airsweep
 	$(BIN)/wtftc plot sweep --study airsweep --out results/table1/air_content_sweep.png

@@ -163,7 +163,7 @@ def test_stability_reports_the_loop_mode_not_the_weight_pole(synthesized):
     eps_s = float(c.weights["eps_S"])
     rep = verify_file(synthesized[3], n_grid=3, tightness=False)
     st = _check(rep, "stability")
-    assert rep["loop_states"] == ["omega_r", "omega_g", "theta_delta", "beta", "beta_dot", "u_d"]
+    assert rep["loop_states"] == ["omega_r", "omega_g", "theta_delta", "beta", "beta_dot", "u_d", "x_t", "x_t_dot"]
     # all modes: the slowest is the W_S weight pole at -eps_S, which no controller moves
     assert max(r["max_re"] for r in rep["points"]) == pytest.approx(-eps_s, rel=1e-6)
     assert st["value"] == max(r["max_re_loop"] for r in rep["points"])

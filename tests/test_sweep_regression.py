@@ -165,19 +165,23 @@ def _lpv(df):
 
 
 @pytest.mark.paper
-def test_paper_claim1_aftc_tracks_better_than_the_pftc_and_both_better_than_the_pi(table1_cases):
+def test_paper_claim1_holds_at_7_percent_and_fails_at_15(table1_cases):
     """Paper claim 1: AFTC < PFTC < PI on int e^2 at 7 % and 15 % (Table I: 1.00 < 1.18 < 1.59 and
     1.19 < 1.29 < 1.79), on our Table I's own cases (5000 s, its seed).
 
-    With the PFTC at the paper's ratio (issue 12) it holds there (README, Results). In the 300 s CI
-    study it does not at 15 %: the PFTC's mean int e^2 over its 2 seeds is 16.78 against the AFTC's
-    17.08 (1.8 % lower), so the claim is checked on the cases it is about.
+    What the README reports for this release (the tower mode in the design model, issue 11): it
+    holds at 7 % (AFTC 192.0 < PFTC 197.4 < PI 366.3 rad^2/s) and fails at 15 %, where the
+    paper-ratio PFTC tracks better than the AFTC (217.2 against 233.8; over five seeds 0.93 +- 0.00
+    of the AFTC, docs/pftc.md). Both still beat the PI there. On the rigid design model the claim
+    held at both (the PFTC's 15 % row carried the tower oscillation), so a change that flips either
+    ordering changes what the docs say.
     """
     df = table1_cases
     _lpv(df)
-    for s in ("nominal7", "fault15"):
-        a, p, r = (_mean(df, c, s, "ise_omega_g") for c in ("aftc", "pftc", "reference"))
-        assert a < p < r, (s, a, p, r)
+    a, p, r = (_mean(df, c, "nominal7", "ise_omega_g") for c in ("aftc", "pftc", "reference"))
+    assert a < p < r, ("nominal7", a, p, r)
+    a, p, r = (_mean(df, c, "fault15", "ise_omega_g") for c in ("aftc", "pftc", "reference"))
+    assert p < a < r, ("fault15", a, p, r)
 
 
 @pytest.mark.paper

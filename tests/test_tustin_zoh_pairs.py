@@ -37,3 +37,13 @@ def test_pairs_by_seed_and_flags_a_seed_outside_3_percent():
 def test_missing_results_is_exit_2(tmp_path, capsys):
     assert tzp.main([str(tmp_path)]) == 2
     assert "no metrics.csv" in capsys.readouterr().err
+
+
+def test_plot_writes_a_png_with_the_tower_panel(tmp_path, capsys):
+    m = _metrics([(100.0, 102.0), (200.0, 180.0)])
+    m["std_tower_x"] = 0.03
+    (tmp_path / "metrics.csv").write_text(m.to_csv(index=False))
+    out = tmp_path / "pairs.png"
+    assert tzp.main([str(tmp_path), "--plot", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 5000
+    assert f"wrote {out}" in capsys.readouterr().out

@@ -125,10 +125,12 @@ def fig4_plant():
 
 
 def test_loop_states_of_the_fig4_plant_leave_out_the_weight_states(fig4_plant):
-    from wtftc.lpv.model import STATE_NAMES
+    from wtftc.lpv.model import STATE_NAMES, TOWER_STATE_NAMES
 
     mask = loop_states(fig4_plant)
-    assert [n for n, m in zip(STATE_NAMES, mask, strict=True) if not m] == ["x_D", "x_S", "x_M"]
+    names = STATE_NAMES + TOWER_STATE_NAMES  # the shipped design model carries the tower mode (model.tower)
+    # the tower states are in the loop: the pitch moves the thrust, and x_t' reaches omega_r
+    assert [n for n, m in zip(names, mask, strict=True) if not m] == ["x_D", "x_S", "x_M"]
 
 
 def _spectrum_split_error(plant, mask, rng) -> float:
