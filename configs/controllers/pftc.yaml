@@ -50,11 +50,12 @@ passive:                           # used by the PFTC only (docs/pftc.md, "Share
   init: Y                          # fix Y from step 1 ((21)/relaxation)
   step1: relaxation                # step-1 matrix from the convex relaxation of (19) (X*A^Delta*Y free)
   method: sequential               # convex-concave steps after step 2, each certified (docs/pftc.md)
-  sequential_start: robust         # from the robust two-step design directly: at gamma_f = 1.40 the reliable
-                                   # step 2 is proven infeasible (CVXOPT's certificate; `sequential_start:
-                                   # reliable` tries it first, then takes this same path, 2 solves later)
+  sequential_start: robust         # from the robust two-step design directly: on the rigid model at gamma_f = 1.40
+                                   # the reliable step 2 is proven infeasible (CVXOPT's certificate; `sequential_start:
+                                   # reliable` tries it first, then takes this same path, 2 solves later); not
+                                   # re-checked on the tower model
   refine_iterations: 8             # solves after step 2 at most
   refine_tol: 0.01                 # stop when gamma_n improves by less than 1 %
-  sequential_tau: 1.0e-3           # Young's weight / ||A^Delta||: measured, one robust step from 2.39: tau 1 -> 2.34,
+  sequential_tau: 1.0e-3           # Young's weight / ||A^Delta||: measured (rigid model), one robust step from 2.39: tau 1 -> 2.34,
                                    # 1e-1 -> 2.23, 1e-2 -> 1.99, 1e-3 -> 1.48, 1e-4 solver error (docs/pftc.md)
   robust: false
