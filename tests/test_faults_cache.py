@@ -33,7 +33,10 @@ runner = CliRunner()
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     root = tmp_path_factory.mktemp("ctrl")
+    # the checksum covers the file's attributes, whatever the model: the aftc config on the paper's rigid
+    # model (9 states) solves in a third of the time of the shipped tower model
     cfg, tb = load_controller("aftc"), default_turbine()
+    cfg = cfg.model_copy(update={"model": cfg.model.model_copy(update={"tower": "rigid"})})
     designs = []
     real = design_mod.design_controller
 

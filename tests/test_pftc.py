@@ -305,20 +305,8 @@ def test_reliable_gamma_formulas():
         rg.gamma_at(200.0)
 
 
-@pytest.mark.slow
-def test_turbine_pftc_two_step_is_between_its_bounds():
-    """Shipped pftc config on the turbine model: the two-step gamma_n lies above the step-1 lower bound."""
-    from wtftc.config import load_controller, load_turbine
-    from wtftc.lpv.design import model_from_config
-    from wtftc.turbine.aero import load_surface
-
-    cfg = load_controller("pftc")
-    tb = load_turbine("sloth2010")
-    m = model_from_config(cfg, tb, load_surface(tb.aerodynamics))
-    r = synthesize_pftc(passive_plant(m.plant, 1), cfg.lyapunov, cfg.solver, cfg.passive, delta_nominal=1.0)
-    assert r.has_solution, r.message
-    assert r.gamma_lower <= r.gamma_n < cfg.passive.gamma_f
-    assert r.gamma_at(-1.0) == pytest.approx(cfg.passive.gamma_f)
+# The shipped pftc's bounds (gamma_lower <= gamma_n < gamma_f on the turbine model) are checked on the
+# cached design in tests/test_pftc_paper_ratio.py::test_the_shipped_pftc_lies_between_its_bounds.
 
 
 def test_relaxation_is_a_lower_bound_and_a_start_for_step_2(plant, design):
@@ -350,6 +338,6 @@ def test_pftc_spec_equals_aftc_spec():
 
     a, p = load_controller("aftc"), load_controller("pftc")
     assert p.fault_tolerance == "passive" and a.fault_tolerance == "active"
-    for key in ("weights", "scheduling", "lyapunov", "solver", "scaling"):
+    for key in ("weights", "scheduling", "model", "lyapunov", "solver", "scaling"):
         assert getattr(a, key) == getattr(p, key), key
     assert a.runtime.wind_source == p.runtime.wind_source

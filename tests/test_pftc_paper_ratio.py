@@ -45,9 +45,25 @@ def test_the_default_pftc_is_at_the_paper_ratio(shipped):
     assert seq, [s["kind"] for s in record["steps"]]
 
 
+def test_the_shipped_pftc_lies_between_its_bounds(shipped):
+    """The shipped pftc on the turbine model: gamma_n above the step-1 lower bound (the larger optimum of
+    (20)/(21)), below gamma_f, and the file's gamma_f is the config's (the faulty-end bound gamma(Delta_f)).
+
+    This read a fresh ``synthesize_pftc`` of the same config in tests/test_pftc.py before; it is the
+    cached design itself (the same call, through ``design_pftc``), so the suite solves it once."""
+    p = shipped["pftc"]
+    record = json.loads(p["pftc"])
+    gamma_f = load_controller("pftc").passive.gamma_f
+    assert float(p["gamma_f"]) == gamma_f == record["gamma_f"]
+    assert 0.0 < record["gamma_lower"] <= record["gamma_n"] < gamma_f, record
+    assert record["gamma_lower"] == max(record["gamma_lower_X"], record["gamma_lower_Y"])
+    # the certified gamma_n is the file's gamma (after the conditioning back-off), not the tight optimum
+    assert float(p["gamma"]) == pytest.approx(record["gamma_n"], rel=1e-12)
+
+
 def test_the_old_pftc_is_kept_as_a_named_variant():
     old, new = load_controller("pftc_gf3"), load_controller("pftc")
     assert old.passive.gamma_f == 3.0 and old.passive.method == "two_step"
     # the same spec otherwise: weights, scheduling, Lyapunov structure, solver, scaling
-    for block in ("weights", "scheduling", "lyapunov", "solver", "scaling"):
+    for block in ("weights", "scheduling", "model", "lyapunov", "solver", "scaling"):
         assert getattr(old, block) == getattr(new, block), block
