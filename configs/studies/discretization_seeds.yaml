@@ -7,7 +7,7 @@
 name: discretization_seeds
 description: "Tustin vs ZOH over 5 seeds at 15 % air, paired by seed (shipped controllers and the rigid-model ones)"
 turbine: sloth2010
-controllers: [aftc, aftc_zoh, pftc, pftc_zoh, pftc_robust, pftc_robust_zoh, aftc_rigid, aftc_rigid_zoh, pftc_rigid, pftc_rigid_zoh]
+controllers: [aftc, aftc_zoh, pftc, pftc_zoh, pftc_robust, pftc_robust_zoh, pftc_gf3, pftc_gf3_zoh, aftc_rigid, aftc_rigid_zoh, pftc_rigid, pftc_rigid_zoh]
 scenarios: [fault15]
 seeds: 5
 root_seed: 2010
