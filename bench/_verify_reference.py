@@ -2,7 +2,7 @@
 
 ``hinf_norm_from_scratch`` is :func:`wtftc.lpv.verify.hinf_norm` before the sweep bracket
 (bisection from 2*lower). ``sweep_peak_loop`` is the frequency-by-frequency sweep
-(also kept in ``tests/test_verify_sweep.py``, which pins the batched one to it).
+(``tests/test_verify_sweep.py`` pins the batched one to it).
 """
 
 from __future__ import annotations

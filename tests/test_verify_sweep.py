@@ -5,21 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+# the reference: the former one-frequency-at-a-time sweep, kept for the benchmark too
+from bench._verify_reference import sweep_peak_loop
 from wtftc.lpv.verify import hinf_norm, sweep_peak
-
-
-def sweep_peak_loop(A, B, C, D, w=None) -> float:
-    """The former implementation, one frequency at a time (the reference)."""
-    if w is None:
-        w = np.logspace(-4, 4, 2000)
-    ev, V = np.linalg.eig(A)
-    Bm = np.linalg.inv(V) @ B
-    Cm = C @ V
-    peak = 0.0
-    for wi in w:
-        G = (Cm / (1j * wi - ev)) @ Bm + D
-        peak = max(peak, float(np.linalg.svd(G, compute_uv=False)[0]))
-    return peak
 
 
 def random_stable(rng, n, m, p):

@@ -136,7 +136,8 @@ def run_metrics(result: Any, rated_generator_speed: float) -> dict[str, float]:
         beta_deg = beta_deg[:, None]
     travel = float(np.mean([total_variation(beta_deg[:, i]) for i in range(beta_deg.shape[1])]))
     p = np.asarray(result.P_g, float)
-    xt = np.asarray(getattr(result, "tower_x", None) if getattr(result, "tower_x", None) is not None else [], float)
+    xt = getattr(result, "tower_x", None)
+    xt = np.asarray(xt if xt is not None else [], float)
     finite = np.isfinite(e)
     over = float(max(np.max(e[finite]), 0.0)) if finite.any() else math.nan
     return {

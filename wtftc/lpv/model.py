@@ -82,6 +82,7 @@ from wtftc.lpv.settings import LPVModelSettings, LPVScaling, LPVScheduling, LPVW
 from wtftc.params import Turbine
 from wtftc.turbine.drivetrain import drive_train_matrices
 from wtftc.turbine.operating_point import operating_point
+from wtftc.turbine.tower import tower_matrices
 
 __all__ = [
     "LPVModel",
@@ -211,15 +212,13 @@ def physical_matrices(
     A[8, 8] = -bM  # W_M (26)
     if thrust is not None:  # tower, linearised (module docstring)
         f_w, f_b, f_v = thrust
-        tw = turbine.tower
-        mt = tw.modal_mass
-        A[0, 10] = -a_v / jr  # (2): the relative wind x_D - x_t'
-        A[9, 10] = 1.0
-        A[10, 9] = -(tw.omega**2)
-        A[10, 10] = -2.0 * tw.damping_ratio * tw.omega - f_v / mt
+        mt = turbine.tower.modal_mass
+        A[9:, 9:] = tower_matrices(turbine.tower)[0]  # the mode as the kernel steps it
+        A[10, 10] -= f_v / mt  # the relative wind x_D - x_t' in the thrust
         A[10, 0] = f_w / mt
         A[10, 3] = f_b / mt
         A[10, 6] = f_v / mt
+        A[0, 10] = -a_v / jr  # (2): the relative wind x_D - x_t'
     B1 = np.zeros((n, 4))
     B1[6, 0] = aD * weights.disturbance_gain_m_s
     B1[7, 1] = weights.noise_omega_g  # W_S sees the measured speed error y_g = omega_g + W_N,g*n_g

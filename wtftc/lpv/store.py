@@ -148,7 +148,9 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
     from wtftc.lpv.model import (
         PARAM_NAMES,
         PARAM_UNITS,
+        STATE_NAMES,
         STATE_UNITS,
+        TOWER_STATE_NAMES,
         TOWER_STATE_UNITS,
         W_NAMES,
         Y_NAMES,
@@ -234,8 +236,8 @@ def write_controller(path: Path, design, *, key: str, verification: dict | None 
             sc["T_u"] = model.T_u
             sc["T_y"] = model.T_y
             sc.attrs["state_names"] = json.dumps(list(model.state_names))
-            sc.attrs["state_units"] = json.dumps(
-                list(STATE_UNITS + (TOWER_STATE_UNITS if len(model.state_names) > len(STATE_UNITS) else ())))
+            units = dict(zip(STATE_NAMES + TOWER_STATE_NAMES, STATE_UNITS + TOWER_STATE_UNITS, strict=True))
+            sc.attrs["state_units"] = json.dumps([units[n] for n in model.state_names])
             sc.attrs["w_names"] = json.dumps(list(W_NAMES))
             sc.attrs["z_names"] = json.dumps(list(Z_NAMES))
             sc.attrs["y_names"] = json.dumps(list(Y_NAMES))
