@@ -103,6 +103,7 @@ VALUES = {
     "runtime.fault_estimator.measurement_std_deg": 0.3,  # None means the turbine's pitch_std_deg, 0.2 deg
     "solver.pole_radius_rad_s": 120.0,  # shipped 150 rad/s (None would switch the pole region off)
     "passive.method": "sequential",  # from the enabling alternating (two_step would need 0 iterations)
+    "passive.start_gap_tol": 1e-2,  # shipped 1e-3 in pftc (None: the solver's 1e-6)
 }
 
 

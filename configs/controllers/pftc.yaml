@@ -31,6 +31,8 @@ solver:
                                     # pi/(2*0.01 s) = 157 rad/s, so the controller can run at 100 Hz (docs/lpv.md)
   conditioning_resolve: true        # then re-solve at gamma = 1.03*gamma_opt for a well-conditioned I - X*Y
   conditioning_slack: 0.03          # [-] the gamma back-off of that re-solve
+  pole_region_solves: final         # the disk in that re-solve only; the gamma solves run without it (the disk's
+                                    # LMIs are 70 % of a solve's time; docs/lpv.md, Implementability)
 scaling:                           # per-unit state scaling, docs/design-notes.md 4
   omega_r: 0.01                    # [rad/s]
   omega_g: 1.0                     # [rad/s]
@@ -54,6 +56,8 @@ passive:                           # used by the PFTC only (docs/pftc.md, "Share
                                    # the reliable step 2 is proven infeasible (CVXOPT's certificate; `sequential_start:
                                    # reliable` tries it first, then takes this same path, 2 solves later); not
                                    # re-checked on the tower model
+  start_gap_tol: 1.0e-3             # the robust start's three solves end at a 1e-3 gap: they only give the reliable
+                                   # steps a start (feasibility stays at 1e-8); docs/pftc.md
   refine_iterations: 8             # solves after step 2 at most
   refine_tol: 0.01                 # stop when gamma_n improves by less than 1 %
   sequential_tau: 1.0e-3           # Young's weight / ||A^Delta||: measured (rigid model), one robust step from 2.39: tau 1 -> 2.34,

@@ -32,6 +32,8 @@ solver:
                                     # pi/(2*0.01 s) = 157 rad/s, so the controller can run at 100 Hz (docs/lpv.md)
   conditioning_resolve: true        # then re-solve at gamma = 1.03*gamma_opt for a well-conditioned I - X*Y
   conditioning_slack: 0.03          # [-] the gamma back-off of that re-solve
+  pole_region_solves: final         # the disk in that re-solve only; the gamma solves run without it (the disk's
+                                    # LMIs are 70 % of a solve's time; docs/lpv.md, Implementability)
 scaling:                           # per-unit state scaling, docs/design-notes.md 4
   omega_r: 0.01                    # [rad/s]
   omega_g: 1.0                     # [rad/s]

@@ -88,6 +88,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -105,6 +106,7 @@ from wtftc.lpv.synthesis import (
     SynthesisResult,
     SynthesisSettings,
     SynthesisVariables,
+    disk_in_every_solve,
     make_variables,
     recondition,
     second_difference,
@@ -515,6 +517,7 @@ def solve_relaxation(
     settings: SynthesisSettings,
     *,
     gamma,
+    pole_region: bool = True,
 ) -> PFTCStep:
     """Convex relaxation of the PFTC's (19): X*A^Delta*Y replaced by a free matrix H.
 
@@ -524,10 +527,11 @@ def solve_relaxation(
     bound is at least max(gamma_lower_X, gamma_lower_Y). Its X and Y are
     Delta-independent and come with Delta-independent B^, C^, D^: a start for
     step 2 that is compatible with a Delta-independent controller. Never raises.
+    ``pole_region`` False: without the pole disk (still a lower bound, of a looser problem).
     """
     from wtftc.lpv.synthesis import _values, build_problem
 
-    built = build_problem(plant, structure, settings, gamma=gamma, relax_delta=True)
+    built = build_problem(plant, structure, settings, gamma=gamma, relax_delta=True, pole_region=pole_region)
     info = solve_problem(built, settings)
     if info.status not in HAS_SOLUTION:
         return PFTCStep("relaxation", info.status, float("nan"), info)
@@ -543,6 +547,7 @@ def solve_fixed(
     fixed: Init,
     value: tuple[np.ndarray, Sequence[np.ndarray]],
     gamma,
+    pole_region: bool = True,
 ) -> PFTCStep:
     """Solve (19a)-(19c) with X (``fixed="X"``) or Y fixed to ``value = (P0, [P_i])``: an LMI problem.
 
@@ -550,10 +555,11 @@ def solve_fixed(
     switched off here: it trades up to ``conditioning_slack`` of gamma for a
     better cond(I - X*Y), and the PFTC reports a *tight* gamma_n (the one
     certified by the returned matrices). cond(I - X*Y) is still recorded.
+    ``pole_region`` False: without the pole disk.
     """
     kw = {"fixed_X": value} if fixed == "X" else {"fixed_Y": value}
     settings = settings.model_copy(update={"conditioning_resolve": False})
-    res = synthesize(plant, structure, settings, gamma=gamma, **kw)
+    res = synthesize(plant, structure, settings, gamma=gamma, pole_region=pole_region, **kw)
     return PFTCStep(
         f"fixed-{fixed}", res.status, res.gamma, res.solves[0] if res.solves else None, res, res.values
     )
@@ -568,6 +574,7 @@ def solve_sequential(
     gamma,
     tau_scale: float = 1.0,
     kind: str = "sequential",
+    pole_region: bool = True,
 ) -> PFTCStep:
     """One convex-concave step: (19) with X*A^Delta*Y bounded around ``point`` (:class:`Linearisation`).
 
@@ -575,10 +582,11 @@ def solve_sequential(
     The step's solution satisfies the BMI itself (so it is certified as it
     stands), and ``point`` is feasible for it, so its gamma_n is at most the
     point's. No conditioning re-solve here (the procedure runs it at the end).
+    ``pole_region`` False: without the pole disk.
     """
     lin = Linearisation.at_point(plant, _pair(point, "X"), _pair(point, "Y"), tau_scale)
     settings = settings.model_copy(update={"conditioning_resolve": False})
-    res = synthesize(plant, structure, settings, gamma=gamma, linearisation=lin)
+    res = synthesize(plant, structure, settings, gamma=gamma, linearisation=lin, pole_region=pole_region)
     return PFTCStep(kind, res.status, res.gamma, res.solves[0] if res.solves else None, res, res.values)
 
 
@@ -738,7 +746,8 @@ class PFTCResult:
             "steps": [{"kind": s.kind, "status": s.status, "gamma": s.gamma, "solver": s.info.solver if s.info else None,
                        "solve_time": s.info.solve_time if s.info else None,
                        "compile_time": s.info.compile_time if s.info else None,
-                       "wall_time": s.info.wall_time if s.info else None} for s in self.steps],
+                       "wall_time": s.info.wall_time if s.info else None,
+                       "pole_region": s.info.pole_region if s.info else None} for s in self.steps],
             "wall_time": self.wall_time,
         }
 
@@ -798,6 +807,14 @@ def synthesize_pftc(
     structure = structure or LyapunovStructure()
     settings = settings or SynthesisSettings()
     passive = passive or PassiveSettings()
+    disk = disk_in_every_solve(settings)  # False: the descent runs without the pole disk, the last solve has it
+
+    def start(s: SynthesisSettings) -> SynthesisSettings:
+        """The robust start's solve settings: the gap tolerance passive.start_gap_tol (options given win)."""
+        if passive.start_gap_tol is None:
+            return s
+        keys = ("tol_gap_abs", "tol_gap_rel") if s.name == "clarabel" else ("abstol", "reltol")
+        return s.model_copy(update={"options": {**{k: passive.start_gap_tol for k in keys}, **s.options}})
     d_n, d_f = _nominal_fault_vertices(plant, delta_nominal)
     rule = _gamma_rule(d_n, d_f, passive)
     gf = (lambda g: g) if passive.robust else (lambda g: passive.gamma_f)
@@ -846,7 +863,7 @@ def synthesize_pftc(
     if direct_robust:
         pass
     elif passive.step1 == "relaxation":
-        st = run(lambda s: solve_relaxation(plant, structure, s, gamma=rule), start_only=True)
+        st = run(lambda s: solve_relaxation(plant, structure, s, gamma=rule, pole_region=disk), start_only=True)
         lower["relaxation"] = st.gamma if st.status == cp.OPTIMAL else float("nan")
         if not st.has_solution:
             return done(st.status, float("nan"), None, msg=f"step 1 relaxation returned {st.status}")
@@ -872,19 +889,21 @@ def synthesize_pftc(
     step = None  # sequential_start robust: no reliable step 2
     if not direct_robust:
         value = _pair(picked.values, fixed)
-        step = run(lambda s: solve_fixed(plant, structure, s, fixed=fixed, value=value, gamma=rule),
-                   start_only=more)
+        step = run(lambda s: solve_fixed(plant, structure, s, fixed=fixed, value=value, gamma=rule,
+                                         pole_region=disk), start_only=more)
     phase_rule = rule
     robust_start = False
     if (step is None or not step.has_solution) and passive.method == "sequential" and not passive.robust:
         # no reliable start: the robust two-step, then robust convex-concave steps down to gamma <= gamma_f
         robust_start = True
         phase_rule = _gamma_rule(d_n, d_f, passive.model_copy(update={"robust": True}))
-        rel = run(lambda s: solve_relaxation(plant, structure, s, gamma=phase_rule), start_only=True,
+        rel = run(lambda s: solve_relaxation(plant, structure, start(s), gamma=phase_rule, pole_region=disk),
+                  start_only=True,
                   rename=("relaxation", "relaxation-robust"))
         if rel.has_solution:
             value = _pair(rel.values, fixed)
-            step = run(lambda s: solve_fixed(plant, structure, s, fixed=fixed, value=value, gamma=phase_rule),
+            step = run(lambda s: solve_fixed(plant, structure, start(s), fixed=fixed, value=value,
+                                             gamma=phase_rule, pole_region=disk),
                        start_only=True, rename=(f"fixed-{fixed}", f"fixed-{fixed}-robust"))
         else:
             return done(rel.status, float("nan"), None, msg=f"the robust start's relaxation returned {rel.status}")
@@ -899,12 +918,14 @@ def synthesize_pftc(
         if passive.method == "alternating":
             fixed = "Y" if fixed == "X" else "X"
             value = _pair(best.values, fixed)
-            nxt = run(lambda s, f=fixed, v=value: solve_fixed(plant, structure, s, fixed=f, value=v, gamma=rule))
+            nxt = run(lambda s, f=fixed, v=value: solve_fixed(plant, structure, s, fixed=f, value=v, gamma=rule,
+                                                               pole_region=disk))
         else:  # sequential; a failed step is retried with 10x tau, twice
             kind = "sequential" if phase_rule is rule else "sequential-robust"
             for _attempt in range(3):
                 nxt = run(lambda s, p=best.values, t=tau, r=phase_rule, k=kind: solve_sequential(
-                    plant, structure, s, point=p, gamma=r, tau_scale=t, kind=k))
+                    plant, structure, start(s) if k == "sequential-robust" else s, point=p, gamma=r,
+                    tau_scale=t, kind=k, pole_region=disk))
                 if nxt.status == cp.OPTIMAL or (nxt.info is not None and nxt.info.certified_point):
                     break
                 tau *= 10.0
@@ -924,10 +945,14 @@ def synthesize_pftc(
             "passive.gamma_f or passive.refine_iterations"))
     if settings.conditioning_resolve:
         # at the backed-off gamma, with the last fixed matrix fixed and then the other one (both LMIs):
-        # each is kept only if cond(I - X*Y) drops
-        for which in (fixed, "Y" if fixed == "X" else "X"):
+        # each is kept only if cond(I - X*Y) drops. pole_region_solves final: the first without the disk,
+        # the second with it, and that one is kept whenever it has a solution (the disk's only solve)
+        order = (fixed, "Y" if fixed == "X" else "X")
+        for which in order:
+            last = which == order[-1]
             kw = {"fixed_X": _pair(best.values, "X")} if which == "X" else {"fixed_Y": _pair(best.values, "Y")}
-            res = recondition(plant, structure, settings, best.result, gamma=rule, **kw)
+            res = recondition(plant, structure, settings, best.result, gamma=rule, pole_region=disk or last,
+                              require=last and not disk, **kw)
             info = res.solves[-1]
             used = res.conditioning_used and res.values is not best.values
             steps.append(PFTCStep(f"conditioning-{which}", info.status, res.gamma if used else float("nan"),
@@ -936,6 +961,12 @@ def synthesize_pftc(
                 progress(steps[-1])
             if used:
                 best = steps[-1]
+            elif last and not disk:  # no design with the disk from this descent: the disk in every solve
+                every = settings.model_copy(update={"pole_region_solves": "all"})
+                again = synthesize_pftc(plant, structure, every, passive, delta_nominal=delta_nominal,
+                                        progress=progress)
+                return dataclasses.replace(again, settings=settings, steps=[*steps, *again.steps],
+                                           wall_time=time.perf_counter() - t0)
     return done(best.status, best.gamma, best.values, two_step)
 
 

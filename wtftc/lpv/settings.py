@@ -169,6 +169,12 @@ class LPVSolver(Frozen):
     pole_centre_rad_s: float = Field(
         0.0, ge=0, le=1e6, description="q [rad/s]: the pole disk's centre is at s = -q; our choice: 0",
     )
+    pole_region_solves: Literal["all", "final"] = Field(
+        "all",
+        description="which solves impose the pole disk: 'all', or 'final': only the solve whose matrices are "
+        "returned (the conditioning re-solve; the PFTC's last one), while the gamma-minimising solves run "
+        "without it; needs conditioning_resolve (else it acts as 'all'); docs/lpv.md, Implementability",
+    )
 
 
 class LPVScaling(Frozen):
@@ -208,6 +214,11 @@ class LPVPassive(Frozen):
         "reliable", description="method sequential: start from the reliable two-step design, and from the robust "
         "one only if its step 2 has no solution (reliable), or from the robust one directly (robust: the same "
         "path whenever the reliable step 2 fails, without its two solves); docs/pftc.md"
+    )
+    start_gap_tol: float | None = Field(
+        None, gt=0, le=0.1, description="duality-gap tolerance (absolute and relative) of the robust start's "
+        "solves (sequential_start: robust), which only give the reliable descent its start [-]; null: the "
+        "solver's own (1e-6); feasibility keeps its 1e-8; docs/pftc.md"
     )
     retry: bool = Field(
         True, description="retry a step that ends in a numerical failure with the other solver, then with "

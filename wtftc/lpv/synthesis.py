@@ -82,6 +82,7 @@ __all__ = [
     "lmi_pole_disk",
     "transformed_closed_loop",
     "recondition",
+    "disk_in_every_solve",
 ]
 
 # --------------------------------------------------------------------------- plant
@@ -612,6 +613,7 @@ class BuiltProblem:
     n_lmi: int
     t: Any = None  # the conditioning re-solve's t in [[X, t*I], [t*I, Y]] >= 0
     objective: str = "gamma"
+    pole_region: bool = False  # whether the pole disk is among the constraints
 
 
 def build_problem(
@@ -625,6 +627,7 @@ def build_problem(
     objective: str = "gamma",
     relax_delta: bool = False,
     linearisation: Linearisation | None = None,
+    pole_region: bool = True,
 ) -> BuiltProblem:
     """Assemble the SDP of the module docstring.
 
@@ -648,6 +651,9 @@ def build_problem(
     linearisation : Linearisation, optional
         PFTC convex-concave step: X*A^Delta*Y bounded around a feasible point
         (:class:`Linearisation`); every solution satisfies the BMI itself.
+    pole_region : bool
+        Impose the pole disk of ``settings`` (when it has a radius). False: this solve
+        runs without it (``settings.pole_region_solves = "final"``, :func:`disk_in_every_solve`).
     """
     V = make_variables(plant, structure, fixed_X=fixed_X, fixed_Y=fixed_Y)
     n_ = plant.n
@@ -681,7 +687,7 @@ def build_problem(
         c, sz = _box_lmis(f19a(dv, gv), plant, settings.multiconvexity, rate_vertices, m, zero_rate)  # (19a), (19c)
         cons += c
         sizes += sz
-    if settings.pole_radius_rad_s is not None:
+    if pole_region and settings.pole_radius_rad_s is not None:
         for dv in d_vertices:
             def disk(tv, rv, dv=dv):
                 r = settings.pole_radius_rad_s
@@ -719,7 +725,8 @@ def build_problem(
     else:
         prob = cp.Problem(cp.Minimize(0), cons)
     built_t = t if conditioning else None
-    return BuiltProblem(prob, V, g, sizes, len(sizes), built_t, objective)
+    disk_on = bool(pole_region and settings.pole_radius_rad_s is not None)
+    return BuiltProblem(prob, V, g, sizes, len(sizes), built_t, objective, disk_on)
 
 
 # --------------------------------------------------------------------------- solve
@@ -775,6 +782,7 @@ class SolveInfo:
     message: str = ""
     violation: float = float("nan")
     feasible: bool = False
+    pole_region: bool = False  # whether this solve imposed the pole disk
 
     @property
     def certified_point(self) -> bool:
@@ -826,7 +834,8 @@ def solve_problem(built: BuiltProblem, settings: SynthesisSettings) -> SolveInfo
         except (ValueError, TypeError, np.linalg.LinAlgError):  # no values (a solver that returned none)
             viol = float("nan")
     feasible = bool(np.isfinite(viol) and viol <= FEASIBLE_SHARE * settings.margin)
-    return SolveInfo(status, settings.name, iters, solve_time, compile_time, wall, nvar, msg, viol, feasible)
+    return SolveInfo(status, settings.name, iters, solve_time, compile_time, wall, nvar, msg, viol, feasible,
+                     bool(getattr(built, "pole_region", False)))
 
 
 @dataclass
@@ -883,6 +892,21 @@ def _values(V: SynthesisVariables, plant: AffinePlant) -> dict[str, np.ndarray]:
     return vals
 
 
+def disk_in_every_solve(settings: SynthesisSettings) -> bool:
+    """True when every solve imposes the pole disk; False when only the final one does.
+
+    ``pole_region_solves = "final"`` (with a pole radius and the conditioning re-solve):
+    the gamma-minimising solves run without the disk and the solve whose matrices are
+    returned (the conditioning re-solve) imposes it, so the returned design meets it
+    over the whole box as before. The disk's LMIs, of size 4n, are the largest of the
+    problem: on the tower model they took 70 % of a PFTC relaxation's solve time
+    (22.4 s with, 6.6 s without; docs/lpv.md, Implementability). gamma_opt is then
+    the optimum without the disk, a lower bound of the one with it.
+    """
+    return not (settings.pole_region_solves == "final" and settings.pole_radius_rad_s is not None
+                and settings.conditioning_resolve)
+
+
 def synthesize(
     plant: AffinePlant,
     structure: LyapunovStructure | None = None,
@@ -892,11 +916,19 @@ def synthesize(
     fixed_X=None,
     fixed_Y=None,
     linearisation: Linearisation | None = None,
+    pole_region: bool | None = None,
 ) -> SynthesisResult:
     """Minimise gamma subject to Theorem 2 at all vertices; optionally re-solve for conditioning.
 
     ``linearisation`` (PFTC, :class:`Linearisation`): the convex-concave step
     around a feasible point; its solution satisfies the BMI itself.
+
+    ``pole_region``: whether the gamma solve imposes the pole disk (None: from the
+    settings, :func:`disk_in_every_solve`). With ``pole_region_solves = "final"`` the
+    gamma solve runs without it and the conditioning re-solve imposes it; that
+    re-solve's solution is then taken even when it does not lower cond(I - X*Y), and
+    when it has none, the whole synthesis is repeated with the disk in every solve
+    (both attempts stay in ``solves``).
 
     The conditioning re-solve fixes gamma at (1 + delta)*gamma* (the back-off),
     bounds X, Y <= R_c*I and maximises t in [[X, t*I], [t*I, Y]] >= m*I
@@ -912,8 +944,11 @@ def synthesize(
     """
     structure = structure or LyapunovStructure()
     settings = settings or SynthesisSettings()
+    resolves = settings.conditioning_resolve and linearisation is None and (fixed_X is None or fixed_Y is None)
+    final_only = not disk_in_every_solve(settings) and resolves and pole_region is None
+    disk = (not final_only) if pole_region is None else pole_region
     built = build_problem(plant, structure, settings, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y,
-                          linearisation=linearisation)
+                          linearisation=linearisation, pole_region=disk)
     info = solve_problem(built, settings)
     solves = [info]
     has = info.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
@@ -930,7 +965,12 @@ def synthesize(
         cond_IXY=c0, cond_IXY_before=c0, needs_theta_dot=needs_theta_dot(structure),
     )
     if settings.conditioning_resolve and linearisation is None:  # the PFTC reconditions with X or Y fixed
-        result = recondition(plant, structure, settings, result, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y)
+        result = recondition(plant, structure, settings, result, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y,
+                             require=final_only)
+        if final_only and not result.conditioning_used:  # no solution with the disk: the disk in every solve
+            every = settings.model_copy(update={"pole_region_solves": "all"})
+            again = synthesize(plant, structure, every, gamma=gamma, fixed_X=fixed_X, fixed_Y=fixed_Y)
+            result = dataclasses.replace(again, settings=settings, solves=[*result.solves, *again.solves])
     return result
 
 
@@ -943,6 +983,8 @@ def recondition(
     gamma: Callable | None = None,
     fixed_X=None,
     fixed_Y=None,
+    pole_region: bool = True,
+    require: bool = False,
 ) -> SynthesisResult:
     """The conditioning re-solve on top of a gamma-optimal ``result``.
 
@@ -955,6 +997,10 @@ def recondition(
     the bound the returned matrices certify, while ``gamma_opt`` keeps the
     optimum. Otherwise ``result`` comes back with the re-solve's record added.
     Nothing is re-solved when both Lyapunov matrices are fixed.
+
+    ``pole_region``: whether this solve imposes the pole disk. ``require``: take the
+    new solution whenever there is one (the solve that imposes the disk when the
+    gamma solve did not, :func:`disk_in_every_solve`), even if cond(I - X*Y) does not drop.
     """
     if result.values is None or (fixed_X is not None and fixed_Y is not None):
         return result
@@ -962,13 +1008,14 @@ def recondition(
     gamma2 = (lambda dv, _g: gamma(dv, g_back)) if callable(gamma) else g_back
     built = build_problem(
         plant, structure, settings, gamma=gamma2, fixed_X=fixed_X, fixed_Y=fixed_Y, objective="conditioning",
+        pole_region=pole_region,
     )
     info = solve_problem(built, settings)
     out = dataclasses.replace(result, solves=[*result.solves, info])
     if info.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         vals = _values(built.variables, plant)
         c = cond_I_minus_XY(vals, plant)
-        if c < result.cond_IXY:
+        if c < result.cond_IXY or require:
             out = dataclasses.replace(
                 out, values=vals, status=info.status, gamma=g_back, cond_IXY=c, conditioning_used=True,
                 conditioning_t=float(built.t.value), lmi_sizes=built.lmi_sizes,
