@@ -23,15 +23,16 @@ from pathlib import Path
 
 
 def _one(cfg, tb, surf, solver):
+    """The gamma solve as the shipped config runs it (without the pole disk when pole_region_solves is final)."""
     from wtftc.lpv.design import model_from_config
-    from wtftc.lpv.synthesis import build_problem, solve_problem
+    from wtftc.lpv.synthesis import build_problem, disk_in_every_solve, solve_problem
 
     t0 = time.perf_counter()
     model = model_from_config(cfg, tb, surf)
     t_model = time.perf_counter() - t0
     st = cfg.solver.model_copy(update={"name": solver, "conditioning_resolve": False})
     t0 = time.perf_counter()
-    built = build_problem(model.plant, cfg.lyapunov, st)
+    built = build_problem(model.plant, cfg.lyapunov, st, pole_region=disk_in_every_solve(cfg.solver))
     t_build = time.perf_counter() - t0
     info = solve_problem(built, st)
     return t_model, t_build, info, built
@@ -52,12 +53,36 @@ def run() -> list[dict]:
         base = base or total
         sizes = sorted(set(built.lmi_sizes))
         rows.append({
-            "what": f"AFTC synthesis ({solver})", "n": 1, "median_s": total, "ratio": total / base,
+            "what": f"AFTC gamma solve ({solver})", "n": 1, "median_s": total, "ratio": total / base,
             "note": (f"status {info.status}; model {t_model:.2f} s, build {t_build:.2f} s, cvxpy compile "
                      f"{info.compile_time:.2f} s, solver {info.solve_time:.2f} s, iters {info.iterations}; "
-                     f"{info.n_scalar_variables} scalar vars; {built.n_lmi} LMIs of sizes {sizes}; target <= 15 s"),
+                     f"{info.n_scalar_variables} scalar vars; {built.n_lmi} LMIs of sizes {sizes}; "
+                     f"disk {'in' if built.pole_region else 'not in'} this solve; target <= 5 s (issue 17)"),
         })
-    return rows + pftc_rows() + verify_rows()
+    return rows + aftc_rows(cfg, tb, surf) + pftc_rows() + verify_rows()
+
+
+def aftc_rows(cfg, tb, surf) -> list[dict]:
+    """The AFTC synthesis as ``wtftc synthesize`` runs it (gamma solve and conditioning re-solve, no verify),
+    beside the release before's procedure (``solver.pole_region_solves: all``: the disk in both solves)."""
+    from wtftc.lpv.design import design_controller
+
+    def timed(c):
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            d = design_controller(c, tb, surf)
+        return time.perf_counter() - t0, d.result
+
+    t_new, r_new = timed(cfg)
+    ref = cfg.model_copy(update={"solver": cfg.solver.model_copy(update={"pole_region_solves": "all"})})
+    t_ref, r_ref = timed(ref)
+    return [{
+        "what": "AFTC synthesis, both solves (as wtftc synthesize)", "n": 1, "median_s": t_new, "ratio": t_ref / t_new,
+        "note": (f"gamma {r_new.gamma:.6g} (gamma_opt {r_new.gamma_opt:.6g}), status {r_new.status}; "
+                 f"the disk in both solves (reference, same run): {t_ref:.1f} s, gamma {r_ref.gamma:.6g} "
+                 f"(gamma_opt {r_ref.gamma_opt:.6g})"),
+    }]
 
 
 AFTC_FILE = Path(__file__).resolve().parent.parent / "results" / "controllers" / "aftc.h5"
@@ -141,7 +166,7 @@ def _sweep_row(path: Path) -> dict:
             "ratio": t_ref / t_new, "note": f"loop reference {t_ref:.2f} s; max relative difference {diff:.1e}"}
 
 
-def _pftc_design(name: str, **passive_update):
+def _pftc_design(name: str, solver_update: dict | None = None, **passive_update):
     from wtftc.config import load_controller, load_turbine
     from wtftc.lpv.design import design_pftc
     from wtftc.turbine.aero import load_surface
@@ -150,6 +175,9 @@ def _pftc_design(name: str, **passive_update):
     if passive_update:
         cfg = cfg.model_copy(update={"passive": cfg.passive.model_validate(
             {**cfg.passive.model_dump(), **passive_update})})
+    if solver_update:
+        cfg = cfg.model_copy(update={"solver": cfg.solver.model_validate(
+            {**cfg.solver.model_dump(), **solver_update})})
     turbine = load_turbine("sloth2010")
     surface = load_surface(turbine.aerodynamics)
     t0 = time.perf_counter()
@@ -162,24 +190,26 @@ def _pftc_design(name: str, **passive_update):
 def pftc_rows() -> list[dict]:
     """The PFTC syntheses as `wtftc synthesize` runs them (all solves, conditioning included; no verify).
 
-    - ``pftc`` (paper ratio, sequential, ``sequential_start: robust``): issue 12's target <= 60 s;
-      beside it, in the same run, the same config with ``sequential_start: reliable`` (tries the
-      reliable relaxation and step 2 first; the same design when that step 2 fails).
+    - ``pftc`` (paper ratio, sequential, ``sequential_start: robust``, the disk in the final solve,
+      the robust start at a 1e-3 gap): issue 12's target <= 60 s; beside it, in the same run, the
+      procedure of the release before (``solver.pole_region_solves: all``, ``passive.start_gap_tol:
+      null``: the disk and the 1e-6 gap in every solve), the reference.
     - ``pftc_gf3`` (the paper's two-step method): issue 17's target <= 8 s.
     """
     import json
 
     rows = []
     t_new, d_new = _pftc_design("pftc")
-    t_ref, d_ref = _pftc_design("pftc", sequential_start="reliable")
+    t_ref, d_ref = _pftc_design("pftc", {"pole_region_solves": "all"}, start_gap_tol=None)
     n_new = len(json.loads(d_new.attrs["pftc"])["steps"])
     n_ref = len(json.loads(d_ref.attrs["pftc"])["steps"])
     same = d_new.result.gamma == d_ref.result.gamma
     rows.append({
         "what": "PFTC synthesis, pftc (paper ratio, sequential, robust start)", "n": 1, "median_s": t_new,
         "ratio": t_ref / t_new,
-        "note": (f"gamma_n {d_new.result.gamma:.6g} in {n_new} solves; reliable start (reference, same run) "
-                 f"{t_ref:.1f} s, {n_ref} solves, gamma_n {d_ref.result.gamma:.6g} ({'identical' if same else 'DIFFERENT'}); "
+        "note": (f"gamma_n {d_new.result.gamma:.6g} in {n_new} solves; the disk and a 1e-6 gap in every solve "
+                 f"(reference, same run) {t_ref:.1f} s, {n_ref} solves, gamma_n {d_ref.result.gamma:.6g} "
+                 f"({'identical' if same else 'another local design'}); "
                  f"target <= 60 s (issue 12): {'met' if t_new <= 60.0 else 'NOT met'}"),
     })
     t_gf3, d_gf3 = _pftc_design("pftc_gf3")

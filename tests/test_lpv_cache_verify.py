@@ -142,6 +142,23 @@ def test_infeasible_specification_gives_a_clear_error_and_caches_nothing(tmp_pat
     assert not any((cache / "cache").glob("*.h5"))
 
 
+def test_tightness_checks_the_gamma_solves_problem_and_can_fail(synthesized, tmp_path):
+    """pole_region_solves: final (aftc.yaml): gamma_opt is the optimum without the disk, so the tightness
+    re-solve leaves the disk out. With gamma_opt raised by 1 %, gamma_opt*(1 - 1e-3) is feasible: FAIL."""
+    from wtftc.lpv.controller import load_controller as load_file
+    from wtftc.lpv.verify import gamma_solve_has_disk
+
+    path = synthesized[3]
+    assert not gamma_solve_has_disk(load_file(path))
+    high = tmp_path / "high.h5"
+    shutil.copy(path, high)
+    with h5py.File(high, "r+") as f:
+        f.attrs["gamma_opt"] = 1.01 * float(f.attrs["gamma_opt"])
+        f.attrs["content_sha256"] = store._digest(f)
+    rep = verify_file(high, n_grid=2, tightness=True)
+    assert not _check(rep, "tightness")["passed"] and _check(rep, "tightness")["value"] > 0
+
+
 def test_lmi_check_alone_rejects_gamma_lowered_by_one_percent(synthesized, tmp_path):
     """Issue 11: (19a) with the stored matrices and gamma*0.99 must fail; at the stored gamma it holds."""
     path = synthesized[3]

@@ -341,3 +341,38 @@ def test_pftc_spec_equals_aftc_spec():
     for key in ("weights", "scheduling", "model", "lyapunov", "solver", "scaling"):
         assert getattr(a, key) == getattr(p, key), key
     assert a.runtime.wind_source == p.runtime.wind_source
+
+
+def _fastest_pole(plant, res):
+    """max |s| of the closed loop over the theta and Delta corners [rad/s]."""
+    pts = itertools.product(itertools.product(*[sorted(b) for b in plant.theta_box]),
+                            itertools.product(*[sorted(b) for b in plant.delta_box]))
+    return max(np.abs(np.linalg.eigvals(closed_loop(plant, res.values, th, dv)[0])).max() for th, dv in pts)
+
+
+def test_final_pole_region_runs_the_descent_without_the_disk(plant):
+    """solver.pole_region_solves: final. Only the last conditioning solve imposes the disk, and the design
+    it returns has every closed-loop pole inside it at every (theta, Delta) corner (r = 15 rad/s; without
+    any disk the fastest pole is at 325 rad/s)."""
+    st = SynthesisSettings(pole_radius_rad_s=15.0, pole_region_solves="final")
+    res = synthesize_pftc(plant, STRUCT, st, PassiveSettings(gamma_f=GAMMA_F))
+    assert res.status == "optimal"
+    flags = [s.info.pole_region for s in res.steps]
+    assert flags == [False] * (len(flags) - 1) + [True] and res.steps[-1].kind.startswith("conditioning")
+    assert res.final_result is res.steps[-1].result
+    assert _fastest_pole(plant, res) < 15.0
+
+
+def test_final_pole_region_falls_back_to_the_disk_in_every_solve(plant):
+    """r = 11 rad/s: the disk's solve at the backed-off gamma of the disk-free descent is infeasible, so the
+    procedure is repeated with the disk in every solve; that design comes back, both attempts on record."""
+    common = dict(pole_radius_rad_s=11.0)
+    every = synthesize_pftc(plant, STRUCT, SynthesisSettings(**common), PassiveSettings(gamma_f=GAMMA_F))
+    final = synthesize_pftc(plant, STRUCT, SynthesisSettings(**common, pole_region_solves="final"),
+                            PassiveSettings(gamma_f=GAMMA_F))
+    n = len(every.steps)
+    assert len(final.steps) == 2 * n
+    assert final.steps[n - 1].info.pole_region and final.steps[n - 1].values is None  # the failed disk solve
+    assert [s.info.pole_region for s in final.steps[n:]] == [s.info.pole_region for s in every.steps]
+    assert final.gamma_n == every.gamma_n and final.settings.pole_region_solves == "final"
+    assert _fastest_pole(plant, final) < 11.0

@@ -130,3 +130,42 @@ def test_theta_squared_coefficient_lives_on_the_phi22_rows_with_X_constant():
         Fii = theta_squared_coefficient(plant, V, i, ())
         S = _support(0.5 * (Fii + Fii.T), scale=(theta_squared_coefficient(plant, V, i, ()),))
         assert list(S) == list(range(plant.n, 2 * plant.n))
+
+
+def _fastest(res):
+    K = controller_matrices(res.values, A, B2, C2, ())
+    return np.abs(np.linalg.eigvals(closed_loop(TEXTBOOK.matrices(()), K)[0])).max()
+
+
+def test_final_pole_region_is_imposed_by_the_returned_solve_only():
+    """pole_region_solves: final. The gamma solve runs without the disk (so its optimum is the
+    disk-free one, a lower bound of the disk's), the conditioning re-solve imposes it and is taken,
+    and the returned loop has every pole in the disk."""
+    common = dict(margin=1e-6, conditioning_resolve=True, conditioning_slack=0.3, pole_radius_rad_s=2.0)
+    free = synthesize(TEXTBOOK, LTI, SynthesisSettings(margin=1e-6, conditioning_resolve=False))
+    every = synthesize(TEXTBOOK, LTI, SynthesisSettings(**common))
+    final = synthesize(TEXTBOOK, LTI, SynthesisSettings(**common, pole_region_solves="final"))
+    assert [s.pole_region for s in every.solves] == [True, True]
+    assert [s.pole_region for s in final.solves] == [False, True]
+    assert final.status == "optimal" and final.conditioning_used
+    assert final.gamma_opt == pytest.approx(free.gamma, rel=1e-5)
+    assert final.gamma_opt < every.gamma_opt  # the disk binds (free: 1.147, with the disk 1.184)
+    assert final.gamma == pytest.approx(1.3 * final.gamma_opt, rel=1e-12)
+    assert _fastest(free) > 2.0 and _fastest(final) < 2.0
+    K = controller_matrices(final.values, A, B2, C2, ())
+    _lo, hi = hinf_norm(*closed_loop(TEXTBOOK.matrices(()), K))
+    assert hi <= final.gamma
+
+
+def test_final_pole_region_falls_back_to_every_solve_when_the_disk_solve_fails():
+    """A disk that costs more than the back-off (r = 1.5: gamma 21.1 against 1.147 free; back-off
+    0.01 %): the disk's re-solve at 1.0001*gamma_free is infeasible, so the synthesis is repeated with the disk in every solve and
+    returns that design (all four solves on record)."""
+    common = dict(margin=1e-6, conditioning_resolve=True, conditioning_slack=1e-4, pole_radius_rad_s=1.5)
+    every = synthesize(TEXTBOOK, LTI, SynthesisSettings(**common))
+    final = synthesize(TEXTBOOK, LTI, SynthesisSettings(**common, pole_region_solves="final"))
+    assert [s.pole_region for s in final.solves] == [False, True, True, True]
+    assert final.solves[1].status.startswith("infeasible")
+    assert final.settings.pole_region_solves == "final"
+    assert final.gamma_opt == every.gamma_opt and final.gamma == every.gamma
+    assert _fastest(final) < 1.5

@@ -7,6 +7,8 @@
 #    of shipped configs by name, a 10 s `wtftc simulate`, and controller rosco without the
 #    rosco wheel (exit 2 naming `pip install --no-deps rosco==2.10.6`; issue 18).
 # 3. `pip install .` (no extras, no wheel step) into a second fresh venv: `wtftc --help`.
+#    That install runs in the background beside step 2 (the two are independent; on 2 cores
+#    this saves about a minute of CI) and its log is shown if it fails.
 # Needs the package registry (PyPI) for the dependencies. Fails loudly on the first problem.
 set -euo pipefail
 repo="$(cd "$(dirname "$0")/.." && pwd)"
@@ -23,6 +25,10 @@ n_src=$(cd "$repo" && ls configs/*/*.yaml | wc -l)
 n_whl=$("$PYTHON" -c "import sys, zipfile; print(sum(1 for n in zipfile.ZipFile(sys.argv[1]).namelist() if n.startswith('wtftc/configs/') and n.endswith('.yaml')))" "$whl")
 echo "   $(basename "$whl"): $n_whl of $n_src configs"
 [ "$n_whl" -eq "$n_src" ] && [ "$n_whl" -gt 0 ] || fail "the wheel holds $n_whl configs, configs/ has $n_src"
+
+step "pip install . (no extras) into another fresh venv, in the background"
+( "$PYTHON" -m venv "$tmp/venv2" && "$tmp/venv2/bin/python" -m pip install -q "$repo" ) > "$tmp/venv2.log" 2>&1 &
+venv2_pid=$!
 
 step "install the wheel without extras into a fresh venv"
 "$PYTHON" -m venv "$tmp/venv"
@@ -67,8 +73,7 @@ grep -q "pip install --no-deps rosco==2.10.6" rosco.err || { cat rosco.err >&2; 
 ! grep -q "Traceback" rosco.err || fail "rosco without its wheel: a traceback"
 echo "   $(head -1 rosco.err)"
 
-step "pip install . (no extras) into another fresh venv: wtftc --help"
-"$PYTHON" -m venv "$tmp/venv2"
-"$tmp/venv2/bin/python" -m pip install -q "$repo" || fail "pip install . failed"
+step "pip install . (no extras) into another fresh venv: wait for it, then wtftc --help"
+wait "$venv2_pid" || { cat "$tmp/venv2.log" >&2; fail "pip install . failed"; }
 "$tmp/venv2/bin/wtftc" --help > /dev/null || fail "wtftc --help after pip install . failed"
 echo "== wheel smoke: passed"

@@ -44,6 +44,9 @@ these hold):
    Each relaxation matrix lives on the rows where its coefficient can be non-zero
    (:func:`relaxation_support`, :func:`_relax`: the same optimum as the full N x N
    matrices, which ``_tightness(..., reduce=False)`` keeps as the reference).
+   It includes the pole disk's LMIs when the synthesis' gamma solves did
+   (``solver.pole_region_solves: all``); with ``final`` gamma_opt is the optimum
+   without the disk, and the re-solve checks that problem (:func:`gamma_solve_has_disk`).
 
 *Implementability* (``report["implementable"]``; ``wtftc verify`` fails on these too):
 
@@ -462,6 +465,14 @@ def pole_region(ctrl) -> tuple[float | None, float]:
     return (None if r is None else float(r)), float(settings.get("pole_centre_rad_s", 0.0) or 0.0)
 
 
+def gamma_solve_has_disk(ctrl) -> bool:
+    """Whether the synthesis' gamma-minimising solves imposed the pole disk: not with the file's
+    ``pole_region_solves`` = ``final`` (only its conditioning re-solve did), so gamma_opt is the
+    optimum without the disk, and the tightness re-solve checks that problem."""
+    settings = json.loads(ctrl.attrs.get("solver_settings", "{}"))
+    return settings.get("pole_region_solves", "all") != "final" or not settings.get("conditioning_resolve", True)
+
+
 def relaxation_support(F) -> np.ndarray:
     """Indices of the rows (= columns) of a symmetric matrix with a non-zero entry.
 
@@ -582,7 +593,7 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict, *, reduce: bool =
                           a_lin(dv) if passive else None) for px, py in probes] if reduce else None
             Ms.append(_relax(cp, Fii, mode, Fp, cons))
     wts = [(hi - lo) ** 2 / 4 for lo, hi in pl.theta_box]
-    radius, centre = pole_region(ctrl)
+    radius, centre = pole_region(ctrl) if gamma_solve_has_disk(ctrl) else (None, 0.0)  # the gamma solve's problem
     Ns_by = {}
     if radius is not None:  # the synthesis' pole disk, with the same kind of multi-convexity treatment
         for dv in d_corners:
