@@ -233,7 +233,7 @@ def simulate(
     controller : str, pathlib.Path or controller config
         ``aftc``, ``pftc``, ``reference``, ... or a config object. An LPV
         controller is synthesised first if it is not in the cache (about a
-        minute for an AFTC, a few minutes for a PFTC; as ``wtftc simulate`` does).
+        minute for an AFTC, one to three minutes for a PFTC; as ``wtftc simulate`` does).
     duration : float, optional
         Simulated time [s] (default: the study's, else the scenario's).
     seed : int

@@ -690,7 +690,7 @@ def simulate(
     if empty:  # an empty list must not silently mean "the study's defaults"
         raise ConfigError(empty)
     with _Waiting("planning: loading the configs and building the controllers (an LPV controller "
-                  "missing from the cache is synthesised first: about a minute for an AFTC, a few minutes for a PFTC)"):
+                  "missing from the cache is synthesised first: about a minute for an AFTC, one to three minutes for a PFTC)"):
         plan = plan_from_config(
             study=study, scenarios=_split(scenario), controllers=_split(controller),
             duration=duration, seeds=seeds, out=out, root=Path.cwd(),

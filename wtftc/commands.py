@@ -96,15 +96,16 @@ def synthesis_names(spec: str) -> list[str]:
 def synthesis_time_hint(cfg) -> str:
     """What a fresh synthesis of the LPV config ``cfg`` costs, in words, from its number of SDP solves.
 
-    Measured on the 2-core CI machine (docs/lpv.md, Synthesis time): one solve takes about 10 s
-    (a convex-concave PFTC step about 25 s), the verification about 25 s."""
+    Measured on the 2-core CI machine (docs/pftc.md, Synthesis time): with the pole disk in the final
+    solve only, a PFTC solve takes 4-15 s (the paper-ratio PFTC's nine 53.5-88 s in all), the
+    verification about 25 s."""
     passive = getattr(cfg, "passive", None)
     if getattr(cfg, "fault_tolerance", "active") != "passive" or passive is None:
         return "about a minute (2 SDP solves, then the verification)"
     if passive.method == "two_step":
         return "one to two minutes (about 5 SDP solves, then the verification)"
     n = 7 + passive.refine_iterations
-    return f"a few minutes (up to {n} SDP solves of 10-30 s each, then the verification)"
+    return f"one to three minutes (up to {n} SDP solves of 4-15 s each, then the verification)"
 
 
 def synthesize_targets(names: list[str], *, root: Path, force: bool = False, progress=None,
