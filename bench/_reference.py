@@ -49,7 +49,7 @@ else:
     t = Turbine()
     sc = load_scenario("nominal7")
     spec = build_controller(load_controller(name), t, sc, root=root)
-    if variant == "explicit":  # the pre-issue-17 step: (24) and the Tustin inverse at every sample
+    if variant == "explicit":  # the pre-issue-17 step: (24) and the Tustin inverse (ZOH: the exponential) at every sample
         from wtftc.control.lpv_runtime import H_EXPLICIT
         p = spec.params.copy()
         p[H_EXPLICIT] = 1.0

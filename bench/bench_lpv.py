@@ -11,7 +11,11 @@ case in a fresh process (:mod:`bench._reference`), N runs after a warm-up:
 - reference: the same runs with the code of :data:`bench._reference.REF_COMMIT` (the
   code before this work: the S form with per-sample allocations), measured in this run;
 - the kept pre-issue-17 step (``H_EXPLICIT``: (24) and the Tustin inverse rebuilt at every
-  sample), in this checkout, one run.
+  sample), in this checkout, one run;
+- the AFTC discretised by ZOH (``aftc_zoh``): today's step (the action of the exponential on
+  the state, ``lpv_runtime._zoh_update``) against the explicit ZOH step (``H_EXPLICIT``: (24)
+  and the augmented matrix exponential at every sample, as every release before), N runs each.
+  No target (ZOH is the check of the discretisation, `make table1`'s `discretization` studies).
 
 median_s is today's kernel time; ratio = reference/today (same run); the note gives
 the reference, the CPU times, the target (<= 1.0 s) and the relative change of int e^2.
@@ -39,6 +43,12 @@ def run() -> list[dict]:
         expl = timed(ROOT, f"{name}:explicit", 1)
         rows.append(row(f"  {name.upper()} vs the explicit (24) step (H_EXPLICIT, pre-issue-17)", 1, today, expl,
                         TARGET_S, "explicit step"))
+    zoh = timed(ROOT, "aftc_zoh", N_RUNS)
+    zoh_ref = timed(ROOT, "aftc_zoh:explicit", N_RUNS)
+    r = row("kernel 5000 s AFTC, ZOH (aftc_zoh; vs the explicit ZOH step)", N_RUNS, zoh, zoh_ref, float("inf"),
+            "explicit ZOH step")
+    r["note"] = r["note"].replace("; target <= inf s: met", "")
+    rows.append(r)
     return rows
 
 

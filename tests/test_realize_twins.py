@@ -7,7 +7,8 @@ the Tustin and ZOH discretisations; the reference is
 :func:`wtftc.lpv.realize.discretize` (scipy's expm for the ZOH). The run-time
 Tustin step of issue 17 (one solve with S(theta) = M' - (h/2)P(theta),
 :func:`wtftc.control.lpv_runtime.tustin_at`) is pinned to the same
-reference, and a whole ``lpv_step`` to the kept explicit step. A random
+reference, and a whole ``lpv_step`` to the kept explicit step; so is the
+ZOH step as the action of the exponential (issue 17, ``_zoh_update``). A random
 solution of the AFTC's shape (X constant, everything else affine in two
 normalised parameters) packed by :func:`wtftc.control.lpv_runtime.lpv_params`
 must give the same controller at every point, to 1e-10 relative.
@@ -33,11 +34,14 @@ from wtftc.control.interface import (
     Y_V_TRUE,
 )
 from wtftc.control.lpv_runtime import (
+    H_DISCRETIZATION,
     H_EXPLICIT,
     H_SCRATCH,
+    H_ZOH_SCALE,
     N_S_EXTRA,
     S_LATCH,
     S_V_OFF,
+    ZOH_SUBSTEP_NORM,
     controller_at,
     discretize_nb,
     lpv_params,
@@ -45,6 +49,7 @@ from wtftc.control.lpv_runtime import (
     scratch_len,
     tustin_at,
     tustin_matrices,
+    zoh_scaling,
 )
 from wtftc.lpv.realize import controller_matrices, discretize
 from wtftc.params import PitchSystem
@@ -129,7 +134,7 @@ def test_tustin_s_form_matches_the_explicit_realisation(theta):
         np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-10 * np.abs(w).max(), err_msg=name)
 
 
-def _step(params, ys_omega_g, explicit, scale=1.0, scratch=False):
+def _step(params, ys_omega_g, explicit, scale=1.0, scratch=False, h=0.01):
     p = params.copy()
     p[H_EXPLICIT] = 1.0 if explicit else 0.0
     n = int(p[0])
@@ -145,7 +150,7 @@ def _step(params, ys_omega_g, explicit, scale=1.0, scratch=False):
     y[Y_BETA1] = y[Y_BETA2] = y[Y_BETA3] = 0.2
     y[Y_V_TRUE] = 21.0
     y[Y_THETA_F_TRUE] = 80.0
-    y[Y_TS] = 0.01
+    y[Y_TS] = h
     u = np.zeros(N_U)
     lpv_step(0.0, y, state, p, u)
     return u, state
@@ -179,3 +184,88 @@ def test_the_work_area_in_the_state_gives_the_same_step_bit_for_bit(omega_g, sca
     u, s = _step(params, omega_g, explicit=False, scale=scale, scratch=True)
     assert np.array_equal(u, u_ref)
     assert np.array_equal(s[: s_ref.size], s_ref)
+
+
+def _zoh(params):
+    p = params.copy()
+    p[H_DISCRETIZATION] = 1.0
+    return p
+
+
+def _branch(u_ref, s_ref, n):
+    lo, hi = BETA_LIMITS
+    return ("partial-load latch: tracking state" if s_ref[n + S_LATCH] > 0.5 else
+            "clipped at beta_min: conditional update" if u_ref[0] == lo else
+            "clipped at beta_max: conditional update" if u_ref[0] == hi else "free")
+
+
+BRANCHES = [
+    (162.3, 1.0, "free"), (175.0, 1.0, "clipped at beta_min: conditional update"),
+    (150.0, 1.0, "clipped at beta_max: conditional update"), (161.9, -3.0, "partial-load latch: tracking state"),
+]
+
+
+@pytest.mark.parametrize("h", [0.01, 2.0])
+@pytest.mark.parametrize("omega_g, scale, branch", BRANCHES)
+def test_the_zoh_action_step_matches_the_explicit_zoh_step(omega_g, scale, branch, h):
+    """Issue 17: the ZOH step as the action of exp on the scaled state (Taylor series over substeps,
+    ``_zoh_update``) equals the explicit ZOH step ((24), then the augmented matrix exponential) in
+    every branch, to rounding; at h = 2 s the step takes several substeps (checked)."""
+    ctrl = _random_controller()
+    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0)
+    p = _zoh(params)
+    u_ref, s_ref = _step(p, omega_g, explicit=True, scale=scale, h=h)
+    u, s = _step(p, omega_g, explicit=False, scale=scale, h=h)
+    assert _branch(u_ref, s_ref, n) == branch
+    np.testing.assert_allclose(u, u_ref, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(s, s_ref, rtol=1e-12, atol=1e-12 * np.abs(s_ref).max())
+    T = params[int(params[H_ZOH_SCALE]):][:n]
+    Ac = controller_at(params, 0.0, 0.0)[0]
+    nu = h * np.abs(T[:, None] * Ac / T[None, :]).sum(axis=1).max()
+    assert (nu > 2 * ZOH_SUBSTEP_NORM) == (h > 0.1)  # substeps at h = 2 s only
+
+
+def test_the_zoh_pin_fails_when_the_steps_differ():
+    ctrl = _random_controller()
+    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0)
+    p = _zoh(params)
+    _, s_ref = _step(p, 162.3, explicit=True, h=2.0)
+    _, s = _step(p, 162.3, explicit=False, h=2.0 * (1 + 1e-9))
+    assert not np.allclose(s[:n], s_ref[:n], rtol=1e-12, atol=1e-12 * np.abs(s_ref[:n]).max())
+
+
+@pytest.mark.parametrize("omega_g, scale, branch", BRANCHES)
+def test_the_zoh_work_area_in_the_state_gives_the_same_step_bit_for_bit(omega_g, scale, branch):
+    ctrl = _random_controller()
+    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0)
+    p = _zoh(params)
+    u_ref, s_ref = _step(p, omega_g, explicit=False, scale=scale)
+    u, s = _step(p, omega_g, explicit=False, scale=scale, scratch=True)
+    assert np.array_equal(u, u_ref)
+    assert np.array_equal(s[: s_ref.size], s_ref)
+
+
+def test_the_zoh_step_on_non_finite_data_is_the_explicit_step():
+    """A NaN controller state: the series cannot converge, the explicit step takes over (no exception)."""
+    ctrl = _random_controller()
+    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0)
+    p = _zoh(params)
+    u_ref, s_ref = _step(p, 162.3, explicit=True, scale=np.nan)
+    u, s = _step(p, 162.3, explicit=False, scale=np.nan)
+    assert np.isnan(s[:n]).all()
+    np.testing.assert_array_equal(u, u_ref)
+    np.testing.assert_array_equal(s, s_ref)
+
+
+def test_the_zoh_scaling_is_exact_and_balances():
+    """T holds powers of 2 (so T A T^-1 is exact) and does not raise the norm of A_c over the box."""
+    ctrl = _random_controller()
+    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS)
+    T = zoh_scaling(params, n)
+    np.testing.assert_array_equal(T, params[int(params[H_ZOH_SCALE]):][:n])
+    np.testing.assert_array_equal(np.exp2(np.round(np.log2(T))), T)
+    for th in [(-1.0, -1.0), (1.0, 1.0), (0.0, 0.5)]:
+        A = controller_at(params, *th)[0]
+        raw = np.abs(A).sum(axis=1).max()
+        bal = np.abs(T[:, None] * A / T[None, :]).sum(axis=1).max()
+        assert bal <= 1.5 * raw

@@ -21,10 +21,16 @@ At every sample (100 Hz):
    z = S^-1 (x_c + (h/2) B_c y_s): u_s = Q z + D_c y_s, x_c+ = 2 M' z - x_c
    (:func:`tustin_at`). The sums over the monomials run element by element on
    slices (so the loops vectorise; same operations in the same order, bit-identical
-   to the block-by-block form) in the state's work area, with no allocation per sample. ZOH, and Tustin with ``explicit_realization`` (the
-   kept pre-issue-17 reference, ``H_EXPLICIT``), build (24) explicitly
-   (:func:`controller_at`, :func:`discretize_nb`); ``tests/test_realize_twins.py``
-   pins all of them to :mod:`wtftc.lpv.realize`;
+   to the block-by-block form) in the state's work area, with no allocation per sample.
+   ZOH builds A_c = P M'^-1 and C_c = Q M'^-1 from the same blocks (one LU of M'^T,
+   :func:`_zoh_fill`) and applies the exponential to the state instead of forming it:
+   a Taylor series in the scaled state T x_c over substeps (:func:`_zoh_update`;
+   issue 17: about 8x faster than the explicit exponential below, equal to it to
+   rounding). With ``explicit_realization`` (the kept pre-issue-17 reference,
+   ``H_EXPLICIT``) both build (24) explicitly (:func:`controller_at`,
+   :func:`discretize_nb`: the ZOH by the augmented matrix exponential), as ZOH does on
+   latched samples (the tracking state needs A_d and B_d) and on non-finite data;
+   ``tests/test_realize_twins.py`` pins all of them to :mod:`wtftc.lpv.realize`;
 3. y_s are the deviations from the trajectory point at v_hat, in synthesis units:
    [(omega_g - omega_g,nom)/1, (omega_r - omega_r,nom)/0.01, (mean beta - beta_op(v_hat))/1 deg];
 4. beta_ref = beta_op(v_hat) + T_u*u_s (collective, clipped to the pitch range),
@@ -57,7 +63,8 @@ Parameter vector layout (``params``, float64): a header of ``N_HEADER`` entries 
     X, Y0, Y1, Y2, Ah0..2, Bh0..2 (n x 3), Ch0..2 (1 x n), Dh0..2 (1 x 3),
     A0, A1, A2, B2 (n x 1), C2 (3 x n); then the estimator and diagnosis-error parameters;
     then the Tustin S-form blocks (at ``H_TUSTIN``): M' (3 blocks, n x n), P (6, n x n),
-    Q (6, 1 x n), B_c (3, n x 3), D_c (3, 1 x 3) on the monomials 1, t0, t1, t0^2, t0 t1, t1^2.
+    Q (6, 1 x n), B_c (3, n x 3), D_c (3, 1 x 3) on the monomials 1, t0, t1, t0^2, t0 t1, t1^2;
+    then the ZOH step's diagonal state scaling T (n, at ``H_ZOH_SCALE``, :func:`zoh_scaling`).
 
 State vector: [x_c (n), beta_ref_prev, v_off, theta_f, partial-load latch (0/1), wind estimator state, fault estimator
 state, diagnosis-error state, work area of the S-form step (:func:`scratch_len`, at ``H_SCRATCH``; its contents are
@@ -67,6 +74,8 @@ diagnosis error and the clip: the kernel does not record it, so tests read it fr
 """
 
 from __future__ import annotations
+
+import math
 
 import numba as nb
 import numpy as np
@@ -127,7 +136,15 @@ H_DIAG_STATE_LEN = 35  # its length
 H_TUSTIN = 36  # offset of the Tustin S-form coefficient blocks (issue 17, :func:`tustin_coefficients`)
 H_EXPLICIT = 37  # 1: Tustin from the explicit (24) at every sample, the pre-issue-17 reference (bench, tests)
 H_SCRATCH = 38  # offset of the per-sample work area in ``state`` (0: none, lpv_step allocates; :func:`scratch_len`)
-N_HEADER = 39
+H_ZOH_SCALE = 39  # offset of the ZOH step's diagonal state scaling T (n powers of 2, :func:`zoh_scaling`)
+N_HEADER = 40
+
+#: The ZOH step's substeps: each has ||(h/s) T A_c T^-1||_inf <= this [-] (:func:`_zoh_update`)
+ZOH_SUBSTEP_NORM = 4.0
+#: The ZOH step's Taylor series stops once a term is below this times the sum (inf-norms) [-]
+ZOH_SERIES_TOL = 2.0**-56
+#: At most this many Taylor terms per substep; more means non-finite data: the explicit step takes over
+ZOH_MAX_TERMS = 60
 
 # --- state layout after the controller state x_c (index n + S_*)
 S_BETA_REF = 0  # the last collective beta_ref [rad]
@@ -331,9 +348,12 @@ def scratch_len(n):
     """Length of the per-sample work area of :func:`lpv_step` for a controller of order n [-].
 
     Layout (flat, float64): monomials (6), M' (n x n), S (n x n, then its LU factors), Q (n),
-    B_c (n x 3), D_c (3), pivots (n, stored as floats), y_s (3), x_c (n), z (n), x_c+ (n).
+    B_c (n x 3), D_c (3), pivots (n, stored as floats), y_s (3), x_c (n), z (n), x_c+ (n); then for
+    the ZOH step: T A_c T^-1 transposed (n x n), C_c (n), T B_c y_s (n), the Taylor sum (n) and term (n).
+    The Tustin step uses M' and S as named; the ZOH step holds the LU factors of M' in the M'
+    slot and T^-1 in the S slot (:func:`_zoh_fill`).
     """
-    return N_MONO + 2 * n * n + n + n * _NY + _NY + n + _NY + 3 * n
+    return N_MONO + 2 * n * n + n + n * _NY + _NY + n + _NY + 3 * n + n * n + 4 * n
 
 
 @nb.njit(cache=True)
@@ -350,6 +370,17 @@ def _w_offsets(n):
     o_z = o_xc + n
     o_xn = o_z + n
     return o_mp, o_s, o_q, o_bc, o_dc, o_piv, o_ys, o_xc, o_z, o_xn
+
+
+@nb.njit(cache=True)
+def _w_zoh_offsets(n):
+    """Offsets of the ZOH step's part of the work area: (T A_c T^-1, C_c, T B_c y_s, sum, term)."""
+    o_a = _w_offsets(n)[9] + n
+    o_cc = o_a + n * n
+    o_g = o_cc + n
+    o_acc = o_g + n
+    o_t = o_acc + n
+    return o_a, o_cc, o_g, o_acc, o_t
 
 
 @nb.njit(cache=True)
@@ -554,6 +585,215 @@ def _s_output(w, n, o_v):
     return acc
 
 
+# ---------------------------------------------------------------- issue 17: the ZOH step as the action of exp
+
+
+@nb.njit(cache=True)
+def _right_solve(lu, piv, z):
+    """z <- z M^-1 for the row vector z, with the LU factors of M (P_m M = L U, :func:`_lu_factor_flat`).
+
+    z M^-1 = (z U^-1 L^-1) P_m: a forward sweep with U's rows, a backward sweep with L's rows, then
+    the column swaps in reverse order."""
+    n = lu.shape[0]
+    for j in range(n):
+        zj = z[j] / lu[j, j]
+        z[j] = zj
+        for k in range(j + 1, n):
+            z[k] -= zj * lu[j, k]
+    for j in range(n - 1, 0, -1):
+        zj = z[j]
+        for k in range(j):
+            z[k] -= zj * lu[j, k]
+    for k in range(n - 1, -1, -1):
+        p = int(piv[k])
+        if p != k:
+            tmp = z[k]
+            z[k] = z[p]
+            z[p] = tmp
+
+
+@nb.njit(cache=True)
+def _right_solve_t(lu, piv, zt):
+    """Z <- Z M^-1 for a matrix Z held transposed (``zt[k, r] = Z[r, k]``), with the LU factors of M.
+
+    The steps of :func:`_right_solve` for all rows at once; each inner loop runs over a contiguous
+    row of ``zt`` (so it vectorises)."""
+    n = lu.shape[0]
+    m = zt.shape[1]
+    for j in range(n):
+        d = 1.0 / lu[j, j]
+        for r in range(m):
+            zt[j, r] *= d
+        for k in range(j + 1, n):
+            f = lu[j, k]
+            for r in range(m):
+                zt[k, r] -= f * zt[j, r]
+    for j in range(n - 1, 0, -1):
+        for k in range(j):
+            f = lu[j, k]
+            for r in range(m):
+                zt[k, r] -= f * zt[j, r]
+    for k in range(n - 1, -1, -1):
+        p = int(piv[k])
+        if p != k:
+            for r in range(m):
+                tmp = zt[k, r]
+                zt[k, r] = zt[p, r]
+                zt[p, r] = tmp
+
+
+@nb.njit(cache=True)
+def _zoh_fill(params, t0, t1, h, w):
+    """The ZOH step's matrices at normalised theta into the work area ``w`` (no allocation, issue 17).
+
+    From the S-form coefficient blocks (:func:`tustin_coefficients`): M'(theta), P(theta), Q(theta),
+    B_c, D_c; the LU factors of M', then A_c = P M'^-1 (all rows at once, :func:`_right_solve_t`) and
+    C_c = Q M'^-1 explicitly, as (24) and (23c) with N = I. A_c is stored transposed and scaled,
+    ``at[k, r] = (T A_c T^-1)[r, k]`` with the packed diagonal T (:func:`zoh_scaling`; powers of 2,
+    so the scaling is exact). ``h`` [s] is unused here (the discretisation is in :func:`_zoh_update`).
+    """
+    n = int(params[H_N])
+    nn = n * n
+    off = int(params[H_TUSTIN])
+    o_mp, o_s, o_q, o_bc, o_dc, o_piv, _, _, _, _ = _w_offsets(n)
+    o_a, o_cc, _, _, _ = _w_zoh_offsets(n)
+    w[0] = 1.0
+    w[1] = t0
+    w[2] = t1
+    w[3] = t0 * t0
+    w[4] = t0 * t1
+    w[5] = t1 * t1
+    off = _poly3(params, off, nn, w, o_mp)  # M'
+    off = _poly6(params, off, nn, w, o_s)  # P
+    off = _poly6(params, off, n, w, o_cc)  # Q, in the C_c slot
+    off = _poly3(params, off, n * _NY, w, o_bc)
+    off = _poly3(params, off, _NY, w, o_dc)
+    _lu_factor_flat(w, o_mp, n, o_piv)
+    lu = w[o_mp : o_mp + nn].reshape((n, n))
+    piv = w[o_piv : o_piv + n]
+    pm = w[o_s : o_s + nn].reshape((n, n))
+    at = w[o_a : o_a + nn].reshape((n, n))
+    for k in range(n):  # P^T
+        for r in range(n):
+            at[k, r] = pm[r, k]
+    _right_solve_t(lu, piv, at)
+    _right_solve(lu, piv, w[o_cc : o_cc + n])
+    so = int(params[H_ZOH_SCALE])
+    tsc = params[so : so + n]
+    for k in range(n):
+        f = 1.0 / tsc[k]  # exact: powers of 2
+        for r in range(n):
+            at[k, r] *= tsc[r] * f
+
+
+@nb.njit(cache=True)
+def _zoh_update(params, w, n, h):
+    """One ZOH sample on the work area (:func:`_zoh_fill` done, y_s and x_c in place); x_c+ into ``w``.
+
+    x_c+ = exp(h A_c) x_c + int_0^h exp(A_c s) ds B_c y_s, the ZOH of (24) (the explicit step's
+    A_d, B_d: :func:`discretize_nb`), as the action of the exponential on the vector: in the scaled
+    state T x_c, over s substeps of h/s with ||(h/s) T A_c T^-1||_inf = nu_s <= ZOH_SUBSTEP_NORM, the
+    Taylor series of each substep (term 1: (h/s)(A x + T B_c y_s); term k: (h/s)/k A term_{k-1})
+    stops at the first term k >= 2 nu_s - 1 whose inf-norm is below ZOH_SERIES_TOL times the sum's.
+    The rest of the series is then below that term (the ratio of successive terms is at most
+    nu_s/(k + 1) <= 1/2). Returns (u_s = C_c x_c + D_c y_s, ok); ok False (a non-finite norm or no
+    convergence in ZOH_MAX_TERMS terms) leaves x_c+ unset.
+    """
+    o_a, o_cc, o_g, o_acc, o_t = _w_zoh_offsets(n)
+    _, _, _, o_bc, o_dc, _, o_ys, o_xc, o_z, o_xn = _w_offsets(n)
+    so = int(params[H_ZOH_SCALE])
+    at = w[o_a : o_a + n * n].reshape((n, n))
+    tsc = params[so : so + n]
+    cc = w[o_cc : o_cc + n]
+    xc = w[o_xc : o_xc + n]
+    ys = w[o_ys : o_ys + _NY]
+    bc = w[o_bc : o_bc + n * _NY].reshape((n, _NY))
+    g = w[o_g : o_g + n]
+    sm = w[o_acc : o_acc + n]
+    src = w[o_t : o_t + n]
+    dst = w[o_z : o_z + n]
+    us = 0.0
+    for i in range(n):
+        us += cc[i] * xc[i]
+    for j in range(_NY):
+        us += w[o_dc + j] * ys[j]
+    for r in range(n):  # row sums of |T A_c T^-1| (the columns of at)
+        dst[r] = 0.0
+    for k in range(n):
+        for r in range(n):
+            dst[r] += abs(at[k, r])
+    nu = 0.0
+    for r in range(n):
+        nu = max(nu, dst[r])
+    nu *= h
+    if not nu < 1e12:
+        return us, False
+    ns = max(1, int(math.ceil(nu / ZOH_SUBSTEP_NORM)))
+    d = h / ns
+    nus = nu / ns
+    for i in range(n):
+        acc = 0.0
+        for j in range(_NY):
+            acc += bc[i, j] * ys[j]
+        g[i] = tsc[i] * acc  # T B_c y_s
+        sm[i] = tsc[i] * xc[i]  # T x_c
+    for _ in range(ns):
+        for r in range(n):  # term 1 from the substep's start (the sum so far)
+            src[r] = g[r]
+        for k in range(n):
+            xk = sm[k]
+            for r in range(n):
+                src[r] += at[k, r] * xk
+        for r in range(n):
+            src[r] *= d
+            sm[r] += src[r]
+        converged = False
+        for k in range(2, ZOH_MAX_TERMS + 1):
+            for r in range(n):
+                dst[r] = 0.0
+            for j in range(n):
+                sj = src[j]
+                for r in range(n):
+                    dst[r] += at[j, r] * sj
+            c = d / k
+            tn = 0.0
+            sn = 0.0
+            for r in range(n):
+                v = c * dst[r]
+                dst[r] = v
+                sm[r] += v
+                tn = max(tn, abs(v))
+                sn = max(sn, abs(sm[r]))
+            if k + 1 >= 2.0 * nus and tn <= ZOH_SERIES_TOL * sn:
+                converged = True
+                break
+            src, dst = dst, src
+        if not converged:
+            return us, False
+    for i in range(n):
+        w[o_xn + i] = sm[i] / tsc[i]
+    return us, True
+
+
+def zoh_scaling(params: np.ndarray, n: int) -> np.ndarray:
+    """The ZOH step's diagonal state scaling T [-]: powers of 2 balancing sum |A_c(theta)| over a 5 x 5 grid.
+
+    ``scipy.linalg.matrix_balance`` (no permutation) of the summed magnitudes; T A_c T^-1 then has a
+    smaller norm (shipped AFTC: max ||h A_c||_inf over the box 28 -> 9.7 at h = 0.01 s), so
+    :func:`_zoh_update` needs fewer substeps and its series cancels less. The step is exact for any T.
+    """
+    from scipy.linalg import matrix_balance
+
+    acc = np.zeros((n, n))
+    for t0 in np.linspace(-1.0, 1.0, 5):
+        for t1 in np.linspace(-1.0, 1.0, 5):
+            acc += np.abs(controller_at(params, t0, t1)[0])
+    if not np.all(np.isfinite(acc)) or not acc.any():
+        return np.ones(n)
+    _, (scale, _) = matrix_balance(acc, permute=False, separate=True)
+    return 1.0 / scale
+
+
 @nb.njit(cache=True)
 def lpv_step(t, y, state, params, u):
     """Kernel step of the LPV controller; layouts in the module docstring."""
@@ -587,14 +827,21 @@ def lpv_step(t, y, state, params, u):
     state[n + S_THETA_F] = f
     t0 = (v - params[H_V_CENTRE]) / params[H_V_HALF]
     t1 = (f - params[H_F_CENTRE]) / params[H_F_HALF]
-    # 2. controller at theta, discretised: Tustin in the S form (one solve per sample, issue 17),
-    # ZOH from the explicit (24)
-    tustin = int(params[H_DISCRETIZATION]) == 0 and params[H_EXPLICIT] < 0.5
-    if tustin:  # the work area: at the end of the state (factory), else a fresh one (tests)
+    # 2. controller at theta, discretised: Tustin in the S form (one solve per sample), ZOH as the
+    # action of the exponential on the state (issue 17); with H_EXPLICIT both from the explicit (24)
+    explicit = params[H_EXPLICIT] > 0.5
+    tustin = int(params[H_DISCRETIZATION]) == 0 and not explicit
+    zoh = int(params[H_DISCRETIZATION]) == 1 and not explicit
+    if tustin or zoh:  # the work area: at the end of the state (factory), else a fresh one (tests)
         so = int(params[H_SCRATCH])
         w = state[so : so + scratch_len(n)] if so > 0 else np.zeros(scratch_len(n))
-        _tustin_fill(params, t0, t1, h, w)
+        if tustin:
+            _tustin_fill(params, t0, t1, h, w)
+        else:
+            _zoh_fill(params, t0, t1, h, w)
     else:
+        w = np.zeros(0)
+    if not (tustin or zoh):
         Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
         Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, int(params[H_DISCRETIZATION]))
     # 3. deviations from the trajectory point at the offset wind v_off: v itself (tau = 0),
@@ -608,15 +855,26 @@ def lpv_step(t, y, state, params, u):
     ys0 = (y[Y_OMEGA_G] - params[H_OMEGA_G_NOM]) / params[H_T_Y]
     ys1 = (y[Y_OMEGA_R] - params[H_OMEGA_R_NOM]) / params[H_T_Y + 1]
     ys2 = ((y[Y_BETA1] + y[Y_BETA2] + y[Y_BETA3]) / 3.0 - b_op) / params[H_T_Y + 2]
-    if tustin:  # z = S^-1 (x + (h/2) B_c y): u = Q z + D_c y, x+ = 2 M' z - x (loops, no allocation)
+    if tustin or zoh:  # Tustin: z = S^-1 (x + (h/2) B_c y): u = Q z + D_c y, x+ = 2 M' z - x (no allocation)
         _, _, _, _, _, _, o_ys, o_xc, _, o_xn = _w_offsets(n)
         w[o_ys] = ys0
         w[o_ys + 1] = ys1
         w[o_ys + 2] = ys2
         for i in range(n):
             w[o_xc + i] = state[i]
-        us = _tustin_update(w, n, h)
-    else:
+        if tustin:
+            us = _tustin_update(w, n, h)
+        else:
+            us, ok = _zoh_update(params, w, n, h)
+            if not ok:  # non-finite data: the explicit step (which then carries the NaN on)
+                zoh = False
+                Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
+                Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, 1)
+                ys = w[o_ys : o_ys + _NY].copy()
+                xc = state[:n].copy()
+                us = (Cd @ xc)[0] + (Dd @ ys)[0]
+                xn = Ad @ xc + Bd @ ys
+    if not (tustin or zoh) and explicit:
         ys = np.empty(_NY)
         ys[0] = ys0
         ys[1] = ys1
@@ -650,6 +908,24 @@ def lpv_step(t, y, state, params, u):
         else:  # C_d v = Q S^-1 v
             un = _s_output(w, n, o_xn)
             uc = _s_output(w, n, o_xc)
+            if (br > clipped and un < uc) or (br < clipped and un > uc):
+                for i in range(n):
+                    state[i] = w[o_xn + i]  # moves back toward the admissible range
+    elif zoh:
+        if state[ip] > 0.5:  # the explicit ZOH matrices for the tracking state (latched samples only)
+            Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
+            Ad_, Bd_, Cd_, Dd_ = discretize_nb(Ac, Bc, Cc, Dc, h, 1)
+            state[:n] = _tracking_state(Ad_, Bd_, Cd_, Dd_, w[o_ys : o_ys + _NY], u_t)
+        elif clipped == br:
+            for i in range(n):
+                state[i] = w[o_xn + i]
+        else:  # C_d v = C_c v (ZOH)
+            o_cc = _w_zoh_offsets(n)[1]
+            un = 0.0
+            uc = 0.0
+            for i in range(n):
+                un += w[o_cc + i] * w[o_xn + i]
+                uc += w[o_cc + i] * w[o_xc + i]
             if (br > clipped and un < uc) or (br < clipped and un > uc):
                 for i in range(n):
                     state[i] = w[o_xn + i]  # moves back toward the admissible range
@@ -752,6 +1028,7 @@ def lpv_params(
     off_f = off_w + wp.size
     off_d = off_f + fp.size
     off_t = off_d + dp.size
+    off_z = off_t + tus.size
     h[H_WIND_PARAMS], h[H_WIND_PARAMS_LEN] = off_w, wp.size
     h[H_FAULT_PARAMS], h[H_FAULT_PARAMS_LEN] = off_f, fp.size
     h[H_DIAG_PARAMS], h[H_DIAG_PARAMS_LEN] = off_d, dp.size
@@ -761,4 +1038,7 @@ def lpv_params(
     h[H_TUSTIN] = off_t
     h[H_EXPLICIT] = float(explicit_realization)
     h[H_SCRATCH] = 0.0  # the factory appends the work area to the state and sets it
-    return np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp, dp, tus]).astype(np.float64), n
+    h[H_ZOH_SCALE] = off_z
+    params = np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp, dp, tus, np.ones(n)]).astype(np.float64)
+    params[off_z : off_z + n] = zoh_scaling(params, n)
+    return params, n
