@@ -49,7 +49,6 @@ from wtftc.control.lpv_runtime import (
     scratch_len,
     tustin_at,
     tustin_matrices,
-    zoh_scaling,
 )
 from wtftc.lpv.realize import controller_matrices, discretize
 from wtftc.params import PitchSystem
@@ -186,10 +185,10 @@ def test_the_work_area_in_the_state_gives_the_same_step_bit_for_bit(omega_g, sca
     assert np.array_equal(s[: s_ref.size], s_ref)
 
 
-def _zoh(params):
-    p = params.copy()
-    p[H_DISCRETIZATION] = 1.0
-    return p
+def _zoh_params(ctrl):
+    p, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0, discretization="zoh")
+    assert p[H_DISCRETIZATION] == 1.0
+    return p, n
 
 
 def _branch(u_ref, s_ref, n):
@@ -212,23 +211,21 @@ def test_the_zoh_action_step_matches_the_explicit_zoh_step(omega_g, scale, branc
     ``_zoh_update``) equals the explicit ZOH step ((24), then the augmented matrix exponential) in
     every branch, to rounding; at h = 2 s the step takes several substeps (checked)."""
     ctrl = _random_controller()
-    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0)
-    p = _zoh(params)
+    p, n = _zoh_params(ctrl)
     u_ref, s_ref = _step(p, omega_g, explicit=True, scale=scale, h=h)
     u, s = _step(p, omega_g, explicit=False, scale=scale, h=h)
     assert _branch(u_ref, s_ref, n) == branch
     np.testing.assert_allclose(u, u_ref, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(s, s_ref, rtol=1e-12, atol=1e-12 * np.abs(s_ref).max())
-    T = params[int(params[H_ZOH_SCALE]):][:n]
-    Ac = controller_at(params, 0.0, 0.0)[0]
+    T = p[int(p[H_ZOH_SCALE]):][:n]
+    Ac = controller_at(p, 0.0, 0.0)[0]
     nu = h * np.abs(T[:, None] * Ac / T[None, :]).sum(axis=1).max()
     assert (nu > 2 * ZOH_SUBSTEP_NORM) == (h > 0.1)  # substeps at h = 2 s only
 
 
 def test_the_zoh_pin_fails_when_the_steps_differ():
     ctrl = _random_controller()
-    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0)
-    p = _zoh(params)
+    p, n = _zoh_params(ctrl)
     _, s_ref = _step(p, 162.3, explicit=True, h=2.0)
     _, s = _step(p, 162.3, explicit=False, h=2.0 * (1 + 1e-9))
     assert not np.allclose(s[:n], s_ref[:n], rtol=1e-12, atol=1e-12 * np.abs(s_ref[:n]).max())
@@ -237,8 +234,7 @@ def test_the_zoh_pin_fails_when_the_steps_differ():
 @pytest.mark.parametrize("omega_g, scale, branch", BRANCHES)
 def test_the_zoh_work_area_in_the_state_gives_the_same_step_bit_for_bit(omega_g, scale, branch):
     ctrl = _random_controller()
-    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0)
-    p = _zoh(params)
+    p, n = _zoh_params(ctrl)
     u_ref, s_ref = _step(p, omega_g, explicit=False, scale=scale)
     u, s = _step(p, omega_g, explicit=False, scale=scale, scratch=True)
     assert np.array_equal(u, u_ref)
@@ -248,8 +244,7 @@ def test_the_zoh_work_area_in_the_state_gives_the_same_step_bit_for_bit(omega_g,
 def test_the_zoh_step_on_non_finite_data_is_the_explicit_step():
     """A NaN controller state: the series cannot converge, the explicit step takes over (no exception)."""
     ctrl = _random_controller()
-    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS, offset_time_constant=0.0)
-    p = _zoh(params)
+    p, n = _zoh_params(ctrl)
     u_ref, s_ref = _step(p, 162.3, explicit=True, scale=np.nan)
     u, s = _step(p, 162.3, explicit=False, scale=np.nan)
     assert np.isnan(s[:n]).all()
@@ -258,11 +253,14 @@ def test_the_zoh_step_on_non_finite_data_is_the_explicit_step():
 
 
 def test_the_zoh_scaling_is_exact_and_balances():
-    """T holds powers of 2 (so T A T^-1 is exact) and does not raise the norm of A_c over the box."""
+    """T holds powers of 2 (so T A T^-1 is exact) and does not raise the norm of A_c over the box;
+    packed for Tustin (which does not read it), T is all ones."""
     ctrl = _random_controller()
-    params, n = lpv_params(ctrl, beta_limits=BETA_LIMITS)
-    T = zoh_scaling(params, n)
-    np.testing.assert_array_equal(T, params[int(params[H_ZOH_SCALE]):][:n])
+    tus, n = lpv_params(ctrl, beta_limits=BETA_LIMITS)
+    np.testing.assert_array_equal(tus[int(tus[H_ZOH_SCALE]):][:n], np.ones(n))
+    params, n = _zoh_params(ctrl)
+    T = params[int(params[H_ZOH_SCALE]):][:n]
+    assert not np.all(T == 1.0)
     np.testing.assert_array_equal(np.exp2(np.round(np.log2(T))), T)
     for th in [(-1.0, -1.0), (1.0, 1.0), (0.0, 0.5)]:
         A = controller_at(params, *th)[0]

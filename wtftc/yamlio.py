@@ -72,13 +72,11 @@ _FLOAT_RE = re.compile(
 )
 
 
-class ConfigLoader(yaml.SafeLoader):
-    """SafeLoader with YAML 1.2 floats, duplicate-key detection and line records."""
+class _ConfigConstruction:
+    """The construction both loaders share: line records, duplicate and non-string keys."""
 
-    def __init__(self, stream: Any, source: str = "<string>"):
-        super().__init__(stream)
-        self.source = source
-        self.problems: list[str] = []
+    source: str
+    problems: list[str]
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> LineDict:  # type: ignore[override]
         if not isinstance(node, yaml.MappingNode):  # pragma: no cover - PyYAML guarantees it
@@ -115,17 +113,52 @@ class ConfigLoader(yaml.SafeLoader):
         return out
 
 
-def _construct_map(loader: ConfigLoader, node: yaml.MappingNode) -> LineDict:
+def _construct_map(loader: _ConfigConstruction, node: yaml.MappingNode) -> LineDict:
     return loader.construct_mapping(node, deep=True)
 
 
-def _construct_seq(loader: ConfigLoader, node: yaml.SequenceNode) -> LineList:
+def _construct_seq(loader: _ConfigConstruction, node: yaml.SequenceNode) -> LineList:
     return loader.construct_sequence(node, deep=True)
 
 
-ConfigLoader.add_constructor("tag:yaml.org,2002:map", _construct_map)
-ConfigLoader.add_constructor("tag:yaml.org,2002:seq", _construct_seq)
-ConfigLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_RE, list("-+0123456789."))
+class ConfigLoader(_ConfigConstruction, yaml.SafeLoader):
+    """SafeLoader with YAML 1.2 floats, duplicate-key detection and line records."""
+
+    def __init__(self, stream: Any, source: str = "<string>"):
+        yaml.SafeLoader.__init__(self, stream)
+        self.source = source
+        self.problems = []
+
+
+try:  # PyYAML built with libyaml (its wheels are)
+    from yaml.cyaml import CParser as _CParser
+except ImportError:  # pragma: no cover
+    _CParser = None
+
+
+if _CParser is not None:
+
+    class _FastConfigLoader(_ConfigConstruction, _CParser, yaml.constructor.SafeConstructor,
+                            yaml.resolver.Resolver):
+        """:class:`ConfigLoader` on libyaml's parser (several times faster to read a config).
+
+        The same constructors and resolvers, so the same data with the same line records; any
+        error is re-read by :class:`ConfigLoader`, whose messages are the ones reported."""
+
+        def __init__(self, stream: Any, source: str = "<string>"):
+            _CParser.__init__(self, stream)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+            self.source = source
+            self.problems = []
+else:  # pragma: no cover - PyYAML without libyaml
+    _FastConfigLoader = None
+
+for _loader in (ConfigLoader, _FastConfigLoader):
+    if _loader is not None:
+        _loader.add_constructor("tag:yaml.org,2002:map", _construct_map)
+        _loader.add_constructor("tag:yaml.org,2002:seq", _construct_seq)
+        _loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_RE, list("-+0123456789."))
 
 
 def loads_yaml(text: str, source: str = "<string>") -> LineDict:
@@ -149,6 +182,18 @@ def loads_yaml(text: str, source: str = "<string>") -> LineDict:
         Syntax error, duplicate or non-string keys, empty document, or a top
         level that is not a mapping.
     """
+    if _FastConfigLoader is not None:  # libyaml first; anything but clean data is re-read below
+        try:
+            fast = _FastConfigLoader(text, source=source)
+            try:
+                data = fast.get_single_data()
+            finally:
+                fast.dispose()
+        except Exception:  # noqa: BLE001 - the pure-Python loader reports it
+            pass
+        else:
+            if not fast.problems and isinstance(data, dict):
+                return data
     try:
         loader = ConfigLoader(text, source=source)
         try:

@@ -64,7 +64,8 @@ Parameter vector layout (``params``, float64): a header of ``N_HEADER`` entries 
     A0, A1, A2, B2 (n x 1), C2 (3 x n); then the estimator and diagnosis-error parameters;
     then the Tustin S-form blocks (at ``H_TUSTIN``): M' (3 blocks, n x n), P (6, n x n),
     Q (6, 1 x n), B_c (3, n x 3), D_c (3, 1 x 3) on the monomials 1, t0, t1, t0^2, t0 t1, t1^2;
-    then the ZOH step's diagonal state scaling T (n, at ``H_ZOH_SCALE``, :func:`zoh_scaling`).
+    then the ZOH step's diagonal state scaling T (n, at ``H_ZOH_SCALE``, :func:`zoh_scaling`; ones
+    unless packed for ZOH).
 
 State vector: [x_c (n), beta_ref_prev, v_off, theta_f, partial-load latch (0/1), wind estimator state, fault estimator
 state, diagnosis-error state, work area of the S-form step (:func:`scratch_len`, at ``H_SCRATCH``; its contents are
@@ -775,19 +776,25 @@ def _zoh_update(params, w, n, h):
     return us, True
 
 
-def zoh_scaling(params: np.ndarray, n: int) -> np.ndarray:
+def zoh_scaling(mp: list[np.ndarray], pp: list[np.ndarray]) -> np.ndarray:
     """The ZOH step's diagonal state scaling T [-]: powers of 2 balancing sum |A_c(theta)| over a 5 x 5 grid.
 
-    ``scipy.linalg.matrix_balance`` (no permutation) of the summed magnitudes; T A_c T^-1 then has a
-    smaller norm (shipped AFTC: max ||h A_c||_inf over the box 28 -> 9.7 at h = 0.01 s), so
-    :func:`_zoh_update` needs fewer substeps and its series cancels less. The step is exact for any T.
+    ``mp``, ``pp``: the coefficient blocks of M' and P on the monomials (:func:`tustin_coefficients`),
+    A_c = P M'^-1 (24). ``scipy.linalg.matrix_balance`` (no permutation) of the summed magnitudes;
+    T A_c T^-1 then has a smaller norm (shipped AFTC: max ||h A_c||_inf over the box 28 -> 9.7 at
+    h = 0.01 s), so :func:`_zoh_update` needs fewer substeps and its series cancels less. The step
+    is exact for any T.
     """
     from scipy.linalg import matrix_balance
 
+    n = mp[0].shape[0]
     acc = np.zeros((n, n))
     for t0 in np.linspace(-1.0, 1.0, 5):
         for t1 in np.linspace(-1.0, 1.0, 5):
-            acc += np.abs(controller_at(params, t0, t1)[0])
+            mono = (1.0, t0, t1, t0 * t0, t0 * t1, t1 * t1)
+            m = sum(c * b for c, b in zip(mono, mp, strict=True))
+            p = sum(c * b for c, b in zip(mono, pp, strict=True))
+            acc += np.abs(np.linalg.solve(m.T, p.T).T)
     if not np.all(np.isfinite(acc)) or not acc.any():
         return np.ones(n)
     _, (scale, _) = matrix_balance(acc, permute=False, separate=True)
@@ -1040,5 +1047,6 @@ def lpv_params(
     h[H_SCRATCH] = 0.0  # the factory appends the work area to the state and sets it
     h[H_ZOH_SCALE] = off_z
     params = np.concatenate([h, tr["v"], tr["beta"], mats, wp, fp, dp, tus, np.ones(n)]).astype(np.float64)
-    params[off_z : off_z + n] = zoh_scaling(params, n)
+    if discretization == "zoh":  # only the ZOH step reads T (Tustin keeps the ones)
+        params[off_z : off_z + n] = zoh_scaling(tc[0], tc[1])
     return params, n

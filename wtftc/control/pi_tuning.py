@@ -57,7 +57,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import brentq
 
 from wtftc.params import Turbine
 
@@ -238,6 +237,9 @@ def _closed_loop_stable(loop: PlantLoop, kp_rad: float, ki_rad: float) -> bool:
 
 def loop_margins(loop: PlantLoop, kp: float, ki: float) -> LoopMargins:
     """Gain and phase margins of L = -C*P for Kp [deg/(rad/s)], Ki [deg/(rad/s)/s]."""
+    # imported here: a stored tuning (the simulate path) needs no scipy.optimize
+    from scipy.optimize import brentq
+
     kpr, kir = math.radians(kp), math.radians(ki)
 
     def L(w):

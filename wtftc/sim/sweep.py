@@ -287,7 +287,7 @@ def read_resolved_config(folder: Path) -> dict | None:
     if not path.exists():
         return None
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = yaml.load(path.read_text(encoding="utf-8"), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
         raise UsageError(f"{path}: not readable as a results description ({type(exc).__name__}); "
                          "move it away or use another --out") from None
@@ -329,7 +329,8 @@ def write_resolved_config(plan: SweepPlan) -> Path:
             merged = dict(old.get(key) or {})
             merged.update(doc[key])
             doc[key] = merged
-    _atomic_write(path, yaml.safe_dump(doc, sort_keys=False).encode())
+    # libyaml's dumper when PyYAML has it: the same text (checked on table1's), several times faster
+    _atomic_write(path, yaml.dump(doc, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), sort_keys=False).encode())
     return path
 
 
