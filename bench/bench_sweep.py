@@ -109,8 +109,9 @@ def table1_warm_seconds() -> float:
 
 
 #: The same re-run with each issue-17 shortcut switched off (the kept reference): the PI tuned
-#: again (no stored tunings), the SDP modules imported as cache.py did at the top (cvxpy), every
-#: controller checksum recomputed, the fault estimator packed at each LPV build.
+#: again and the torque law's optimal gain computed (no stored tunings or gains), the SDP modules
+#: imported as cache.py did at the top (cvxpy), every controller checksum recomputed, the fault
+#: estimator packed at each LPV build (nothing stored).
 _REFERENCE_PATCHES = """
 import itertools
 import wtftc.lpv.design  # cache.py imported it (and cvxpy) at the top before issue 17
@@ -120,7 +121,7 @@ from wtftc.control.fault_estimator import fault_estimator_params
 _n = itertools.count()
 F.tuning_cache_dir = lambda root: None
 S._stat_key = lambda path: next(_n)
-F._fault_estimator_params = lambda pitch, h, st, std: fault_estimator_params(pitch, h, st, pitch_std_deg=std)
+F._fault_estimator_params = lambda pitch, h, st, std, d: fault_estimator_params(pitch, h, st, pitch_std_deg=std)
 """
 
 _RERUN = """

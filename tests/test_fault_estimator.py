@@ -413,3 +413,30 @@ def test_the_kept_weights_are_the_exponentials_of_the_log_weights(blades):
     np.testing.assert_allclose(kept, w, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(kept.sum(axis=1), 1.0, rtol=1e-13)
     assert np.ptp(kept) > 0.1  # the bank has learnt: the check compares non-uniform weights
+
+
+def test_stored_fault_estimator_reads_back_bit_identical_and_follows_its_inputs(tmp_path, monkeypatch):
+    """Issue 17: the packed estimator is kept under the tuning folder; a second call reads it
+    (no Riccati solve), bit for bit; other settings or a foreign record are packed afresh."""
+    import wtftc.sim.factory as F
+
+    want = fault_estimator_params(PITCH, TS, None, pitch_std_deg=0.2)
+    got = F.stored_fault_estimator_params(PITCH, TS, None, 0.2, tmp_path)
+    assert np.array_equal(got, want)
+    (path,) = tmp_path.glob("fault-estimator-*.json")
+
+    def boom(*a, **k):
+        raise AssertionError("repacked")
+
+    monkeypatch.setattr(F, "fault_estimator_params", boom)
+    assert np.array_equal(F.stored_fault_estimator_params(PITCH, TS, None, 0.2, tmp_path), want)
+    monkeypatch.undo()
+    other = FaultEstimatorSettings(method="ekf")
+    assert F.fault_estimator_key(PITCH, TS, other, 0.2) != F.fault_estimator_key(PITCH, TS, None, 0.2)
+    assert F.fault_estimator_key(PITCH, TS, None, 0.3) != F.fault_estimator_key(PITCH, TS, None, 0.2)
+    assert np.array_equal(F.stored_fault_estimator_params(PITCH, TS, other, 0.2, tmp_path),
+                          fault_estimator_params(PITCH, TS, other, pitch_std_deg=0.2))
+    path.write_text('{"format": 1, "key": "another", "value": [1.0]}')
+    assert np.array_equal(F.stored_fault_estimator_params(PITCH, TS, None, 0.2, tmp_path), want)
+    path.write_text("{broken")
+    assert np.array_equal(F.stored_fault_estimator_params(PITCH, TS, None, 0.2, tmp_path), want)

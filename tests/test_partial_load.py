@@ -11,8 +11,10 @@ from wtftc.control.torque import (
     TQ_TRATED,
     TQ_W2,
     TQ_W3,
+    gain_key,
     optimal_gain,
     steady_state,
+    stored_optimal_gain,
     torque_law,
     torque_params,
 )
@@ -40,6 +42,42 @@ def test_optimal_gain_is_the_cp_maximum_at_beta_min():
         assert float(cp_ct_grad(lam + d, b, SURF)[0]) < cp_max
     a, dt = TURBINE.aerodynamics, TURBINE.drive_train
     assert k == pytest.approx(a.air_density * a.rotor_area * a.radius**3 * cp_max / (2 * lam**3 * dt.gear_ratio**3))
+
+
+def test_stored_optimal_gain_reads_back_bit_identical(tmp_path, monkeypatch):
+    """Issue 17: the gain is kept under the tuning folder; a second call reads it (no optimisation)."""
+    import wtftc.control.torque as tq
+
+    want = optimal_gain(TURBINE, SURF)
+    assert stored_optimal_gain(TURBINE, SURF, tmp_path) == want
+    (path,) = tmp_path.glob("optimal-gain-*.json")
+    assert gain_key(TURBINE, SURF) in path.name
+
+    def boom(*a, **k):
+        raise AssertionError("recomputed")
+
+    monkeypatch.setattr(tq, "optimal_gain", boom)
+    assert stored_optimal_gain(TURBINE, SURF, tmp_path) == want  # bit for bit, from the file
+    p = torque_params(TURBINE, SURF, cache_dir=tmp_path)
+    monkeypatch.undo()
+    assert np.array_equal(p, torque_params(TURBINE, SURF))
+
+
+def test_stored_optimal_gain_follows_the_turbine_and_survives_bad_files(tmp_path):
+    other = TURBINE.model_copy(update={"aerodynamics": TURBINE.aerodynamics.model_copy(
+        update={"air_density": 1.1 * TURBINE.aerodynamics.air_density})})
+    assert gain_key(other, SURF) != gain_key(TURBINE, SURF)
+    assert stored_optimal_gain(other, SURF, tmp_path) == optimal_gain(other, SURF)
+    assert stored_optimal_gain(TURBINE, SURF, tmp_path) == optimal_gain(TURBINE, SURF)
+    assert len(list(tmp_path.glob("optimal-gain-*.json"))) == 2
+    path = tmp_path / f"optimal-gain-{gain_key(TURBINE, SURF)}.json"
+    path.write_text('{"format": 1, "key": "someone else", "gain": [1, 2, 3]}')
+    assert stored_optimal_gain(TURBINE, SURF, tmp_path) == optimal_gain(TURBINE, SURF)  # recomputed
+    path.write_text("not json")
+    assert stored_optimal_gain(TURBINE, SURF, tmp_path) == optimal_gain(TURBINE, SURF)
+    blocked = tmp_path / "file"
+    blocked.write_text("")  # a file where the folder should be: computed, no error
+    assert stored_optimal_gain(TURBINE, SURF, blocked / "sub") == optimal_gain(TURBINE, SURF)
 
 
 def _const(v: float, duration: float, ti: float = 0.12) -> Scenario:

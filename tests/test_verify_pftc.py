@@ -155,7 +155,8 @@ def test_tightness_fails_when_the_stored_gamma_opt_is_not_the_optimum(pftc_file,
 
 
 def test_cached_simulate_path_does_not_import_cvxpy(pftc_file, tmp_path):
-    """A re-run of a stored study, and building an LPV controller from a stored file, import no SDP code.
+    """A re-run of a stored study, and building an LPV controller from a stored file, import no SDP code
+    (nor scipy.optimize: the PI tuning and the torque law's optimal gain are stored, issue 17).
 
     The small PFTC file doubles as a stored controller: copied into the cache of a fresh
     results root under its key, ``pftc`` is a cache hit there (no synthesis). The study itself
@@ -183,8 +184,8 @@ def test_cached_simulate_path_does_not_import_cvxpy(pftc_file, tmp_path):
         "from wtftc.sim.factory import build_controller\n"
         "spec = build_controller(load_controller('pftc'), default_turbine(), load_scenario('nominal7'), root=Path('.'))\n"
         "assert spec.name == 'pftc'\n"
-        "print('SDP:', sorted(m for m in ('cvxpy', 'clarabel', 'wtftc.lpv.synthesis', 'wtftc.lpv.design')"
-        " if m in sys.modules))\n"
+        "print('SDP:', sorted(m for m in ('cvxpy', 'clarabel', 'wtftc.lpv.synthesis', 'wtftc.lpv.design',"
+        " 'scipy.optimize') if m in sys.modules))\n"
     )
     again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert again.returncode == 0, again.stderr[-2000:]

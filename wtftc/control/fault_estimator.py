@@ -94,7 +94,6 @@ import math
 
 import numba as nb
 import numpy as np
-import scipy.linalg
 
 from wtftc.control.fault_estimator_settings import FaultEstimatorSettings
 from wtftc.params import Measurement, PitchSystem
@@ -248,6 +247,8 @@ def fault_estimator_params(
     head[_P_LP] = ts / (s.output_time_constant_s + ts)
     q = _process_noise(s.process_noise, ts)
     h = np.array([[1.0, 0.0]])
+    import scipy.linalg  # here: a stored packing (the simulate path of stored cases) needs no scipy.linalg
+
     blocks = []
     for a_i, th in zip(alpha, theta, strict=True):
         phi, gam_a, gam_b, _, _ = pitch_discretization(float(th), pitch.zeta(float(a_i)), ts, pitch.delay)

@@ -38,8 +38,10 @@ References
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numba as nb
 import numpy as np
@@ -49,7 +51,8 @@ from wtftc.turbine.drivetrain import steady_twist
 
 __all__ = [
     "TQ_ENABLED", "TQ_K", "TQ_W2", "TQ_W3", "TQ_TRATED", "N_TQ",
-    "torque_law", "optimal_gain", "torque_params", "torque_reference", "SteadyState", "steady_state",
+    "torque_law", "optimal_gain", "stored_optimal_gain", "gain_key", "torque_params", "torque_reference",
+    "SteadyState", "steady_state",
 ]
 
 TQ_ENABLED = 0  # 1.0: the law replaces the controller's torque reference
@@ -98,12 +101,60 @@ def optimal_gain(turbine: Turbine, surface) -> tuple[float, float, float]:
     return k, lam_opt, cp_max
 
 
-def torque_params(turbine: Turbine, surface) -> np.ndarray:
-    """Pack the torque law of ``turbine.torque_control`` (layout ``TQ_*``); empty when disabled."""
+#: The package files :func:`optimal_gain` depends on (this module, the Cp surface, the parameter classes)
+GAIN_SOURCES = ("control/torque.py", "turbine", "params.py")
+_GAIN_FORMAT = 1
+
+
+def gain_key(turbine: Turbine, surface) -> str:
+    """Content address [hex] of :func:`optimal_gain`'s result: turbine, surface data and code."""
+    from wtftc._store import code_digest
+
+    h = hashlib.sha256()
+    for part in (f"format {_GAIN_FORMAT}", turbine.model_dump_json(), repr((surface.lambda_range, surface.beta_range)),
+                 code_digest(GAIN_SOURCES)):
+        h.update(part.encode())
+        h.update(b"\0")
+    h.update(np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
+    return h.hexdigest()[:24]
+
+
+def stored_optimal_gain(turbine: Turbine, surface, cache_dir: Path) -> tuple[float, float, float]:
+    """:func:`optimal_gain`, kept in ``cache_dir/optimal-gain-<key>.json`` (:func:`gain_key`, :mod:`wtftc._store`).
+
+    The floats read back bit-identical, so a stored gain gives the same torque law; a run of
+    stored cases then needs no scipy.optimize (issue 17). A missing, unreadable or foreign
+    record is recomputed and rewritten.
+    """
+    from wtftc._store import read_record, write_record
+
+    key = gain_key(turbine, surface)
+    path = Path(cache_dir) / f"optimal-gain-{key}.json"
+    v = read_record(path, key, _GAIN_FORMAT)
+    try:
+        k, lam, cp = (float(x) for x in v)
+        return k, lam, cp
+    except (TypeError, ValueError):
+        pass
+    res = optimal_gain(turbine, surface)
+    write_record(path, key, _GAIN_FORMAT, list(res))
+    return res
+
+
+def torque_params(turbine: Turbine, surface, *, cache_dir: Path | None = None) -> np.ndarray:
+    """Pack the torque law of ``turbine.torque_control`` (layout ``TQ_*``); empty when disabled.
+
+    ``cache_dir``: where the optimal gain is stored (:func:`stored_optimal_gain`); None computes it.
+    """
     tc = turbine.torque_control
     if not tc.partial_load:
         return np.zeros(0)
-    k = tc.optimal_gain if tc.optimal_gain is not None else optimal_gain(turbine, surface)[0]
+    if tc.optimal_gain is not None:
+        k = tc.optimal_gain
+    elif cache_dir is not None:
+        k = stored_optimal_gain(turbine, surface, cache_dir)[0]
+    else:
+        k = optimal_gain(turbine, surface)[0]
     g = turbine.generator
     p = np.zeros(N_TQ)
     p[TQ_ENABLED] = 1.0

@@ -75,17 +75,58 @@ def _build_reference(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path)
 
 
 _FAULT_ESTIMATORS: dict[tuple, np.ndarray] = {}
+#: The package files the packed fault estimator depends on: an edit there repacks
+FAULT_ESTIMATOR_SOURCES = ("control/fault_estimator.py", "control/fault_estimator_settings.py", "turbine",
+                           "params.py", "discretize.py")
+_FE_FORMAT = 1
 
 
-def _fault_estimator_params(pitch, sample_time: float, settings, pitch_std_deg) -> np.ndarray:
-    """:func:`fault_estimator_params`, packed once per process for the same arguments (a copy each call).
+def fault_estimator_key(pitch, sample_time: float, settings, pitch_std_deg) -> str:
+    """Content address [hex] of :func:`fault_estimator_params` for these arguments and the code."""
+    import hashlib
 
-    Packing solves 32 discrete Riccati equations (~0.2 s); a study builds the AFTC once per
-    scenario with the same pitch system, sample time and settings (issue 17)."""
+    from wtftc._store import code_digest
+
+    h = hashlib.sha256()
+    for part in (f"format {_FE_FORMAT}", pitch.model_dump_json(), repr(float(sample_time)),
+                 "null" if settings is None else settings.model_dump_json(),
+                 "null" if pitch_std_deg is None else repr(float(pitch_std_deg)), code_digest(FAULT_ESTIMATOR_SOURCES)):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()[:24]
+
+
+def stored_fault_estimator_params(pitch, sample_time: float, settings, pitch_std_deg, cache_dir: Path) -> np.ndarray:
+    """:func:`fault_estimator_params`, kept in ``cache_dir/fault-estimator-<key>.json`` (:mod:`wtftc._store`).
+
+    Packing solves 32 discrete Riccati equations (~0.2 s, and scipy.linalg's import); the stored
+    floats read back bit-identical (issue 17). A missing, unreadable or foreign record is
+    recomputed and rewritten."""
+    from wtftc._store import read_record, write_record
+
+    key = fault_estimator_key(pitch, sample_time, settings, pitch_std_deg)
+    path = Path(cache_dir) / f"fault-estimator-{key}.json"
+    v = read_record(path, key, _FE_FORMAT)
+    try:
+        arr = np.asarray(v, dtype=np.float64)
+        if arr.ndim == 1 and arr.size > 0:
+            return arr
+    except (TypeError, ValueError):
+        pass
+    arr = fault_estimator_params(pitch, sample_time, settings, pitch_std_deg=pitch_std_deg)
+    write_record(path, key, _FE_FORMAT, [float(x) for x in arr])
+    return arr
+
+
+def _fault_estimator_params(pitch, sample_time: float, settings, pitch_std_deg, cache_dir: Path) -> np.ndarray:
+    """:func:`stored_fault_estimator_params`, once per process for the same arguments (a copy each call).
+
+    A study builds the AFTC once per scenario with the same pitch system, sample time and
+    settings (issue 17)."""
     key = (pitch.model_dump_json(), float(sample_time), None if settings is None else settings.model_dump_json(),
-           None if pitch_std_deg is None else float(pitch_std_deg))
+           None if pitch_std_deg is None else float(pitch_std_deg), str(cache_dir))
     if key not in _FAULT_ESTIMATORS:
-        _FAULT_ESTIMATORS[key] = fault_estimator_params(pitch, sample_time, settings, pitch_std_deg=pitch_std_deg)
+        _FAULT_ESTIMATORS[key] = stored_fault_estimator_params(pitch, sample_time, settings, pitch_std_deg, cache_dir)
     return _FAULT_ESTIMATORS[key].copy()
 
 
@@ -115,7 +156,7 @@ def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> Co
         wp = wind_estimator_params(turbine, surface_for(turbine), v_range=ctrl.parameters[0].range)
     if active:  # the estimator runs whatever the source (docs/diagnosis.md)
         fp = _fault_estimator_params(turbine.pitch, turbine.measurement.sample_time, rt.fault_estimator,
-                                     turbine.measurement.pitch_std_deg)
+                                     turbine.measurement.pitch_std_deg, tuning_cache_dir(root))
     err = getattr(scenario, "diagnosis_error", None)
     if active and err is not None and err.kind != "none":
         dp = diagnosis_error_params(err, turbine.pitch, turbine.measurement.sample_time)
@@ -212,4 +253,4 @@ def build_controller(cfg: Any, turbine: Turbine, scenario: Scenario, *, root: Pa
     if kind in OWN_TORQUE_LAW:
         return spec
     # every pitch controller runs with the turbine's torque law (partial load, issue 14)
-    return replace(spec, torque_params=torque_params(turbine, surface_for(turbine)))
+    return replace(spec, torque_params=torque_params(turbine, surface_for(turbine), cache_dir=tuning_cache_dir(root)))
