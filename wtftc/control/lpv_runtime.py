@@ -466,13 +466,13 @@ def _lu_solve_flat(w, o, n, o_piv, b, ob):
 
 
 @nb.njit(cache=True)
-def _tustin_fill(params, t0, t1, h, w):
-    """The S form at normalised theta into the work area ``w`` (:func:`scratch_len`): M', S = M' -
-    (h/2) P(theta) factored in place, Q, B_c, D_c, pivots. No allocation (issue 17)."""
+def _blocks_at(params, t0, t1, w, o_q):
+    """The monomials (w[0:6]), M'(theta) (M' slot), P(theta) (S slot), Q(theta) (at ``o_q``), B_c and
+    D_c (their slots) at normalised theta from the coefficient blocks (:func:`tustin_coefficients`)."""
     n = int(params[H_N])
     nn = n * n
     off = int(params[H_TUSTIN])
-    o_mp, o_s, o_q, o_bc, o_dc, o_piv, _, _, _, _ = _w_offsets(n)
+    o_mp, o_s, _, o_bc, o_dc, _, _, _, _, _ = _w_offsets(n)
     w[0] = 1.0
     w[1] = t0
     w[2] = t1
@@ -480,10 +480,20 @@ def _tustin_fill(params, t0, t1, h, w):
     w[4] = t0 * t1
     w[5] = t1 * t1
     off = _poly3(params, off, nn, w, o_mp)
-    off = _poly6(params, off, nn, w, o_s)  # P(theta) for now
+    off = _poly6(params, off, nn, w, o_s)
     off = _poly6(params, off, n, w, o_q)
     off = _poly3(params, off, n * _NY, w, o_bc)
-    off = _poly3(params, off, _NY, w, o_dc)
+    _poly3(params, off, _NY, w, o_dc)
+
+
+@nb.njit(cache=True)
+def _tustin_fill(params, t0, t1, h, w):
+    """The S form at normalised theta into the work area ``w`` (:func:`scratch_len`): M', S = M' -
+    (h/2) P(theta) factored in place, Q, B_c, D_c, pivots. No allocation (issue 17)."""
+    n = int(params[H_N])
+    nn = n * n
+    o_mp, o_s, o_q, _, _, o_piv, _, _, _, _ = _w_offsets(n)
+    _blocks_at(params, t0, t1, w, o_q)  # P(theta) in the S slot for now
     hh = 0.5 * h
     mp = w[o_mp : o_mp + nn]
     sm = w[o_s : o_s + nn]
@@ -655,20 +665,9 @@ def _zoh_fill(params, t0, t1, h, w):
     """
     n = int(params[H_N])
     nn = n * n
-    off = int(params[H_TUSTIN])
-    o_mp, o_s, o_q, o_bc, o_dc, o_piv, _, _, _, _ = _w_offsets(n)
+    o_mp, o_s, _, _, _, o_piv, _, _, _, _ = _w_offsets(n)
     o_a, o_cc, _, _, _ = _w_zoh_offsets(n)
-    w[0] = 1.0
-    w[1] = t0
-    w[2] = t1
-    w[3] = t0 * t0
-    w[4] = t0 * t1
-    w[5] = t1 * t1
-    off = _poly3(params, off, nn, w, o_mp)  # M'
-    off = _poly6(params, off, nn, w, o_s)  # P
-    off = _poly6(params, off, n, w, o_cc)  # Q, in the C_c slot
-    off = _poly3(params, off, n * _NY, w, o_bc)
-    off = _poly3(params, off, _NY, w, o_dc)
+    _blocks_at(params, t0, t1, w, o_cc)  # Q in the C_c slot
     _lu_factor_flat(w, o_mp, n, o_piv)
     lu = w[o_mp : o_mp + nn].reshape((n, n))
     piv = w[o_piv : o_piv + n]
