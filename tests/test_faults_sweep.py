@@ -108,6 +108,13 @@ def test_a_sweep_that_cannot_fit_in_memory_is_refused_up_front(tmp_path):
 
 
 def test_cli_refuses_huge_durations_with_exit_2(in_tmp, monkeypatch):
+    import wtftc.control.pi_tuning as pt
+    import wtftc.control.torque as tq
+
+    # as in a fresh process: the PI tuning and the optimal gain are not known yet, so planning
+    # computes them; a refused run must not leave their records behind (wtftc._store.deferred_writes)
+    monkeypatch.setattr(pt, "_CACHE", {})
+    monkeypatch.setattr(tq, "_GAINS", {})
     for d in ("1e9", "inf", "nan", "0", "-5"):
         res = runner.invoke(cli.app, ["simulate", "--scenario", "nominal7", "--controller", "reference",
                                       "--duration", d])

@@ -4,13 +4,16 @@ A record is ``{"format": F, "key": K, "value": V}`` in one JSON file. :func:`rea
 returns V only when both the format and the key match (anything else, a missing or
 unreadable file included, is None: the caller recomputes); :func:`write_record` writes
 atomically (a temporary file renamed) and treats a folder that cannot be written as no
-error. Floats read back bit-identical: JSON writes their shortest round-trip form.
+error. Floats read back bit-identical: JSON writes their shortest round-trip form. Inside
+:func:`deferred_writes` the writes are held and made only when the block ends normally, so a
+command refused after planning (exit 2) leaves no records behind.
 Used for the torque law's optimal gain (:func:`wtftc.control.torque.stored_optimal_gain`)
 and the packed fault estimator (:func:`wtftc.sim.factory.stored_fault_estimator_params`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
@@ -19,7 +22,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["code_digest", "read_record", "write_record"]
+__all__ = ["code_digest", "deferred_writes", "read_record", "write_json", "write_record"]
+
+_PENDING: list[tuple[Path, Any]] | None = None  # writes held by deferred_writes
 
 
 @functools.cache
@@ -44,13 +49,41 @@ def read_record(path: Path, key: str, fmt: int) -> Any | None:
 
 
 def write_record(path: Path, key: str, fmt: int, value: Any) -> None:
-    """Store ``value`` (JSON-serialisable) under ``key`` in ``path``, atomically; an unwritable folder is ignored."""
-    path = Path(path)
+    """Store ``value`` (JSON-serialisable) under ``key`` in ``path`` (:func:`write_json`)."""
+    write_json(path, {"format": fmt, "key": key, "value": value})
+
+
+def write_json(path: Path, doc: Any) -> None:
+    """Write ``doc`` as JSON to ``path`` atomically (a temporary file renamed); an unwritable folder is
+    ignored. Held until the end of an enclosing :func:`deferred_writes` block."""
+    if _PENDING is not None:
+        _PENDING.append((Path(path), doc))
+        return
+    _write_now(Path(path), doc)
+
+
+def _write_now(path: Path, doc: Any) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         with os.fdopen(fd, "w") as fh:
-            json.dump({"format": fmt, "key": key, "value": value}, fh)
+            json.dump(doc, fh)
         os.replace(tmp, path)
     except OSError:
         pass
+
+
+@contextlib.contextmanager
+def deferred_writes():
+    """Hold every :func:`write_json` inside the block; write them when it ends normally, drop them
+    when it raises (the CLI's planning: a refused command writes no records)."""
+    global _PENDING
+    outer, _PENDING = _PENDING, []
+    try:
+        yield
+    except BaseException:
+        _PENDING = outer
+        raise
+    held, _PENDING = _PENDING, outer
+    for path, doc in held:
+        write_json(path, doc)

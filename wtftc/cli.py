@@ -689,22 +689,27 @@ def simulate(
              if v is not None and _split(v) is None]
     if empty:  # an empty list must not silently mean "the study's defaults"
         raise ConfigError(empty)
-    with _Waiting("planning: loading the configs and building the controllers (an LPV controller "
-                  "missing from the cache is synthesised first: about a minute for an AFTC, one to three minutes for a PFTC)"):
-        plan = plan_from_config(
-            study=study, scenarios=_split(scenario), controllers=_split(controller),
-            duration=duration, seeds=seeds, out=out, root=Path.cwd(),
-        )
-    n_jobs = jobs
-    if executor == Executor.local:
-        n_jobs, why = capped_jobs(jobs, len(plan.cases))
-        if why:
-            _err(f"wtftc: {why}")
-    check_resources(plan, n_jobs or 1)  # before any worker starts
-    if executor == Executor.dask:
-        from wtftc.sim.executors import check_scheduler_address
+    from wtftc._store import deferred_writes
 
-        check_scheduler_address(scheduler)
+    with deferred_writes():  # the stored tunings, gains and estimators: written only if the run is accepted
+        with _Waiting("planning: loading the configs and building the controllers (an LPV controller "
+                      "missing from the cache is synthesised first: about a minute for an AFTC, one to three "
+                      "minutes for a PFTC)"):
+            plan = plan_from_config(
+                study=study, scenarios=_split(scenario), controllers=_split(controller),
+                duration=duration, seeds=seeds, out=out, root=Path.cwd(),
+            )
+        n_jobs = jobs
+        if executor == Executor.local:
+            n_jobs, why = capped_jobs(jobs, len(plan.cases))
+            if why:
+                _err(f"wtftc: {why}")
+        check_resources(plan, n_jobs or 1)  # before any worker starts
+        if executor == Executor.dask:
+            from wtftc.sim.executors import check_scheduler_address
+
+            check_scheduler_address(scheduler)
+    if executor == Executor.dask:
         _err(f"wtftc: connecting to the Dask scheduler {scheduler} (up to 30 s)")
     ex = make_executor(executor.value, jobs=n_jobs, scheduler=scheduler)
     _status(f"{len(plan.cases)} case(s) -> {plan.out_dir} ({ex.name}, {ex.jobs} worker(s))")

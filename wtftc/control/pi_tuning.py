@@ -51,8 +51,6 @@ import functools
 import hashlib
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -442,17 +440,10 @@ def _read_cached(cache_dir: Path, key: str) -> TuningResult | None:
 
 
 def _write_cached(cache_dir: Path, key: str, res: TuningResult) -> None:
-    """Atomic write (a temporary file renamed); a folder that cannot be written is no error."""
-    doc = {"format": _TUNING_FORMAT, "key": key, "result": dataclasses.asdict(res)}
-    try:
-        d = Path(cache_dir)
-        d.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{key}.", suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            json.dump(doc, fh)
-        os.replace(tmp, d / f"{key}.json")
-    except OSError:
-        pass
+    """Atomic write (:func:`wtftc._store.write_json`); a folder that cannot be written is no error."""
+    from wtftc._store import write_json
+
+    write_json(Path(cache_dir) / f"{key}.json", {"format": _TUNING_FORMAT, "key": key, "result": dataclasses.asdict(res)})
 
 
 def _pi_gains(cfg, turbine: Turbine, surface) -> TuningResult:

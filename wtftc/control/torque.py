@@ -141,6 +141,9 @@ def stored_optimal_gain(turbine: Turbine, surface, cache_dir: Path) -> tuple[flo
     return res
 
 
+_GAINS: dict[str, tuple[float, float, float]] = {}
+
+
 def torque_params(turbine: Turbine, surface, *, cache_dir: Path | None = None) -> np.ndarray:
     """Pack the torque law of ``turbine.torque_control`` (layout ``TQ_*``); empty when disabled.
 
@@ -151,8 +154,11 @@ def torque_params(turbine: Turbine, surface, *, cache_dir: Path | None = None) -
         return np.zeros(0)
     if tc.optimal_gain is not None:
         k = tc.optimal_gain
-    elif cache_dir is not None:
-        k = stored_optimal_gain(turbine, surface, cache_dir)[0]
+    elif cache_dir is not None:  # once per process (as the PI tunings), then from the stored record
+        key = gain_key(turbine, surface)
+        if key not in _GAINS:
+            _GAINS[key] = stored_optimal_gain(turbine, surface, cache_dir)
+        k = _GAINS[key][0]
     else:
         k = optimal_gain(turbine, surface)[0]
     g = turbine.generator

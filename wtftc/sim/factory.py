@@ -124,7 +124,7 @@ def _fault_estimator_params(pitch, sample_time: float, settings, pitch_std_deg, 
     A study builds the AFTC once per scenario with the same pitch system, sample time and
     settings (issue 17)."""
     key = (pitch.model_dump_json(), float(sample_time), None if settings is None else settings.model_dump_json(),
-           None if pitch_std_deg is None else float(pitch_std_deg), str(cache_dir))
+           None if pitch_std_deg is None else float(pitch_std_deg))
     if key not in _FAULT_ESTIMATORS:
         _FAULT_ESTIMATORS[key] = stored_fault_estimator_params(pitch, sample_time, settings, pitch_std_deg, cache_dir)
     return _FAULT_ESTIMATORS[key].copy()
