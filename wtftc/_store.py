@@ -22,7 +22,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["code_digest", "deferred_writes", "read_record", "write_json", "write_record"]
+__all__ = ["code_digest", "content_key", "deferred_writes", "read_record", "write_json", "write_record"]
 
 _PENDING: list[tuple[Path, Any]] | None = None  # writes held by deferred_writes
 
@@ -35,6 +35,16 @@ def code_digest(names: tuple[str, ...]) -> str:
     h = hashlib.sha256()
     hash_sources(h, names, suffixes=(".py",))
     return h.hexdigest()
+
+
+def content_key(*parts: str, data: bytes = b"") -> str:
+    """Content address [hex, 24 digits]: sha256 of each part followed by a NUL, then ``data``."""
+    h = hashlib.sha256()
+    for part in parts:
+        h.update(part.encode())
+        h.update(b"\0")
+    h.update(data)
+    return h.hexdigest()[:24]
 
 
 def read_record(path: Path, key: str, fmt: int) -> Any | None:

@@ -22,11 +22,11 @@ At every sample (100 Hz):
    (:func:`tustin_at`). The sums over the monomials run element by element on
    slices (so the loops vectorise; same operations in the same order, bit-identical
    to the block-by-block form) in the state's work area, with no allocation per sample.
-   ZOH builds A_c = P M'^-1 and C_c = Q M'^-1 from the same blocks (one LU of M'^T,
+   ZOH builds A_c = P M'^-1 and C_c = Q M'^-1 from the same blocks (one LU of M',
    :func:`_zoh_fill`) and applies the exponential to the state instead of forming it:
    a Taylor series in the scaled state T x_c over substeps (:func:`_zoh_update`;
-   issue 17: about 8x faster than the explicit exponential below, equal to it to
-   rounding). With ``explicit_realization`` (the kept pre-issue-17 reference,
+   issue 17: 5.7x faster per 5000 s run than the explicit exponential below, equal to
+   it to rounding). With ``explicit_realization`` (the kept pre-issue-17 reference,
    ``H_EXPLICIT``) both build (24) explicitly (:func:`controller_at`,
    :func:`discretize_nb`: the ZOH by the augmented matrix exponential), as ZOH does on
    latched samples (the tracking state needs A_d and B_d) and on non-finite data;
@@ -846,8 +846,6 @@ def lpv_step(t, y, state, params, u):
         else:
             _zoh_fill(params, t0, t1, h, w)
     else:
-        w = np.zeros(0)
-    if not (tustin or zoh):
         Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
         Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, int(params[H_DISCRETIZATION]))
     # 3. deviations from the trajectory point at the offset wind v_off: v itself (tau = 0),
@@ -872,15 +870,11 @@ def lpv_step(t, y, state, params, u):
             us = _tustin_update(w, n, h)
         else:
             us, ok = _zoh_update(params, w, n, h)
-            if not ok:  # non-finite data: the explicit step (which then carries the NaN on)
+            if not ok:  # non-finite data: the explicit step below (which then carries the NaN on)
                 zoh = False
                 Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
                 Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, 1)
-                ys = w[o_ys : o_ys + _NY].copy()
-                xc = state[:n].copy()
-                us = (Cd @ xc)[0] + (Dd @ ys)[0]
-                xn = Ad @ xc + Bd @ ys
-    if not (tustin or zoh) and explicit:
+    if not (tustin or zoh):
         ys = np.empty(_NY)
         ys[0] = ys0
         ys[1] = ys1

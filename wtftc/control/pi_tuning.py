@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -406,24 +405,20 @@ TUNING_SOURCES = ("control/pi_tuning.py", "control/torque.py", "lpv/model.py", "
 _TUNING_FORMAT = 1
 
 
-@functools.cache
 def _code_digest() -> str:
-    from wtftc._jit import hash_sources
+    """sha256 of :data:`TUNING_SOURCES` (:func:`wtftc._store.code_digest`, cached there)."""
+    from wtftc._store import code_digest
 
-    h = hashlib.sha256()
-    hash_sources(h, TUNING_SOURCES, suffixes=(".py",))
-    return h.hexdigest()
+    return code_digest(TUNING_SOURCES)
 
 
 def tuning_key(cfg, turbine: Turbine, surface) -> str:
     """Content address [hex] of a tuning: config (without its name), turbine, surface data, code."""
-    h = hashlib.sha256()
-    for part in (f"format {_TUNING_FORMAT}", cfg.model_dump_json(exclude={"name"}), turbine.model_dump_json(),
-                 repr((surface.lambda_range, surface.beta_range)), _code_digest()):
-        h.update(part.encode())
-        h.update(b"\0")
-    h.update(np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
-    return h.hexdigest()[:24]
+    from wtftc._store import content_key
+
+    return content_key(f"format {_TUNING_FORMAT}", cfg.model_dump_json(exclude={"name"}), turbine.model_dump_json(),
+                       repr((surface.lambda_range, surface.beta_range)), _code_digest(),
+                       data=np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
 
 
 def _read_cached(cache_dir: Path, key: str) -> TuningResult | None:

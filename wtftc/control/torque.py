@@ -38,7 +38,6 @@ References
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,15 +107,11 @@ _GAIN_FORMAT = 1
 
 def gain_key(turbine: Turbine, surface) -> str:
     """Content address [hex] of :func:`optimal_gain`'s result: turbine, surface data and code."""
-    from wtftc._store import code_digest
+    from wtftc._store import code_digest, content_key
 
-    h = hashlib.sha256()
-    for part in (f"format {_GAIN_FORMAT}", turbine.model_dump_json(), repr((surface.lambda_range, surface.beta_range)),
-                 code_digest(GAIN_SOURCES)):
-        h.update(part.encode())
-        h.update(b"\0")
-    h.update(np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
-    return h.hexdigest()[:24]
+    return content_key(f"format {_GAIN_FORMAT}", turbine.model_dump_json(),
+                       repr((surface.lambda_range, surface.beta_range)), code_digest(GAIN_SOURCES),
+                       data=np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
 
 
 def stored_optimal_gain(turbine: Turbine, surface, cache_dir: Path) -> tuple[float, float, float]:

@@ -83,17 +83,12 @@ _FE_FORMAT = 1
 
 def fault_estimator_key(pitch, sample_time: float, settings, pitch_std_deg) -> str:
     """Content address [hex] of :func:`fault_estimator_params` for these arguments and the code."""
-    import hashlib
+    from wtftc._store import code_digest, content_key
 
-    from wtftc._store import code_digest
-
-    h = hashlib.sha256()
-    for part in (f"format {_FE_FORMAT}", pitch.model_dump_json(), repr(float(sample_time)),
-                 "null" if settings is None else settings.model_dump_json(),
-                 "null" if pitch_std_deg is None else repr(float(pitch_std_deg)), code_digest(FAULT_ESTIMATOR_SOURCES)):
-        h.update(part.encode())
-        h.update(b"\0")
-    return h.hexdigest()[:24]
+    return content_key(f"format {_FE_FORMAT}", pitch.model_dump_json(), repr(float(sample_time)),
+                       "null" if settings is None else settings.model_dump_json(),
+                       "null" if pitch_std_deg is None else repr(float(pitch_std_deg)),
+                       code_digest(FAULT_ESTIMATOR_SOURCES))
 
 
 def stored_fault_estimator_params(pitch, sample_time: float, settings, pitch_std_deg, cache_dir: Path) -> np.ndarray:
