@@ -28,6 +28,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 REF_COMMIT = "4c435fc52cc38084d9da05f6d38a1214121b40d6"  # before the issue-17 kernel work (branch k17)
+# the release before the kernel's reference-counting work (the time loop without numba's NRT, the Cp/Ct
+# power form per knot cell): the second reference of the PI and LPV rows
+PREV_COMMIT = "dbc3e229117b6794b914a056389e4e7152f6e684"
 
 SCRIPT = r"""
 import json, sys

@@ -7,7 +7,8 @@
   median of N; ratio = real-time factor (simulated s per kernel s).
 - ``kernel 5000 s PI vs reference`` (issue 17): the same runs in fresh processes,
   this checkout against the code of :data:`bench._reference.REF_COMMIT`, measured in
-  this run; ratio = reference/today; target <= 0.3 s.
+  this run; ratio = reference/today; target <= 0.3 s. The next row is the same against
+  the previous release (:data:`bench._reference.PREV_COMMIT`).
 - ``solve_ivp reference``: the same model and inputs integrated by
   :func:`wtftc.sim.reference.reference_simulate`, timed on a shorter span and
   scaled to 5000 s (its cost is linear in the span: one restart per sample);
@@ -75,14 +76,18 @@ def run() -> list[dict]:
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-c", code], check=True)
         cold.append(time.perf_counter() - t0)
-    from bench._reference import REF_COMMIT, ROOT, reference_tree, row, timed
+    from bench._reference import PREV_COMMIT, REF_COMMIT, ROOT, reference_tree, row, timed
 
     today = timed(ROOT, "pi", N_KERNEL)
     ref_run = timed(reference_tree(), "pi", N_KERNEL)
+    prev_run = timed(reference_tree(PREV_COMMIT), "pi", N_KERNEL)
     side = row("kernel 5000 s PI vs reference (fresh processes)", N_KERNEL, today, ref_run, TARGET_PI_S,
                f"reference {REF_COMMIT[:7]}")
+    side_prev = row("  PI vs the previous release (fresh processes)", N_KERNEL, today, prev_run, TARGET_PI_S,
+                    f"release {PREV_COMMIT[:7]}")
     return [
         side,
+        side_prev,
         {"what": "kernel 5000 s PI (kernel time)", "n": N_KERNEL, "median_s": k, "ratio": sc.duration / k,
          "note": f"real-time factor; CPU time {k_cpu:.3f} s; whole call {w:.3f} s; issue 3 target <= 0.5 s"},
         {"what": f"solve_ivp reference (timed {REF_SPAN:g} s, scaled to 5000 s)", "n": 1, "median_s": ref_5000,

@@ -10,6 +10,8 @@ case in a fresh process (:mod:`bench._reference`), N runs after a warm-up:
   per model);
 - reference: the same runs with the code of :data:`bench._reference.REF_COMMIT` (the
   code before this work: the S form with per-sample allocations), measured in this run;
+- the previous release (:data:`bench._reference.PREV_COMMIT`: the loop and the controller
+  steps with numba's reference counting, the B-spline Cp/Ct), measured in this run;
 - the kept pre-issue-17 step (``H_EXPLICIT``: (24) and the Tustin inverse rebuilt at every
   sample), in this checkout, one run;
 - the AFTC discretised by ZOH (``aftc_zoh``): today's step (the action of the exponential on
@@ -31,15 +33,19 @@ TARGET_S = 1.0  # issue 17: <= 1.0 s kernel time per 5000 s LPV run
 
 
 def run() -> list[dict]:
-    from bench._reference import REF_COMMIT, ROOT, reference_tree, row, timed
+    from bench._reference import PREV_COMMIT, REF_COMMIT, ROOT, reference_tree, row, timed
 
     ref_tree = reference_tree()
+    prev_tree = reference_tree(PREV_COMMIT)
     rows = []
     for name in ("aftc", "pftc"):
         today = timed(ROOT, name, N_RUNS)
         ref = timed(ref_tree, name, N_RUNS)
+        prev = timed(prev_tree, name, N_RUNS)
         rows.append(row(f"kernel 5000 s {name.upper()} (nominal7, kernel time)", N_RUNS, today, ref, TARGET_S,
                         f"reference {REF_COMMIT[:7]}"))
+        rows.append(row(f"  {name.upper()} vs the previous release", N_RUNS, today, prev, TARGET_S,
+                        f"release {PREV_COMMIT[:7]}"))
         expl = timed(ROOT, f"{name}:explicit", 1)
         rows.append(row(f"  {name.upper()} vs the explicit (24) step (H_EXPLICIT, pre-issue-17)", 1, today, expl,
                         TARGET_S, "explicit step"))

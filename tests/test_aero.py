@@ -181,3 +181,90 @@ def test_cp_ct_cq_table_errors_name_the_problem(tmp_path):
     f.write_text("# Pitch angle vector\n0 1 2 3\n# TSR vector\n1 2 3 4\n# Power coefficient\n1 2 3\n")
     with pytest.raises(SurfaceError, match="missing section|expected 4 TSR rows"):
         read_cp_ct_cq(f)
+
+
+# --- the kernel's evaluator (issue 17): the power form per knot cell, pinned to the B-spline
+
+
+def _patch_vs_spline(surf, lam, beta, pat=None):
+    """Max |difference| of (Cp, Ct, dCp/dlambda) between cp_ct_patch / cp_dlam_patch and cp_ct_eval."""
+    import numba as nb
+
+    from wtftc.turbine.aero import cp_ct_eval, cp_ct_patch, cp_dlam_patch
+
+    @nb.njit
+    def diffs(lam, beta, packed, pat, out):
+        for k in range(lam.shape[0]):
+            c, cl, _, t = cp_ct_eval(lam[k], beta[k], packed)
+            c2, t2 = cp_ct_patch(lam[k], beta[k], pat)
+            c3, cl3 = cp_dlam_patch(lam[k], beta[k], pat)
+            out[0] = max(out[0], abs(c - c2), abs(c - c3))
+            out[1] = max(out[1], abs(t - t2))
+            out[2] = max(out[2], abs(cl - cl3))
+
+    out = np.zeros(3)
+    diffs(lam, beta, surf.packed, surf.patches if pat is None else pat, out)
+    return out
+
+
+def _points(surf, n=200_000, seed=7):
+    """Random points over the data range and 0.5 / 0.02 rad beyond it (extrapolation), plus every knot pair."""
+    rng = np.random.default_rng(seed)
+    (l0, l1), (b0, b1) = surf.lambda_range, surf.beta_range
+    ntx, nty = int(surf.packed[1]), int(surf.packed[2])
+    tx = surf.packed[8 : 8 + ntx]
+    ty = surf.packed[8 + ntx : 8 + ntx + nty]
+    kl, kb = np.meshgrid(tx, ty)
+    lam = np.concatenate([rng.uniform(l0 - 0.5, l1 + 0.5, n), kl.ravel(), np.nextafter(kl.ravel(), -np.inf)])
+    beta = np.concatenate([rng.uniform(b0 - 0.02, b1 + 0.02, n), kb.ravel(), np.nextafter(kb.ravel(), np.inf)])
+    return lam, beta
+
+
+@pytest.mark.parametrize("model", ["wtftc", "package:Cp_Ct_Cq.NREL5MW.txt"])
+def test_patch_evaluator_equals_the_bspline_to_rounding(model):
+    """The kernel's Cp/Ct (cp_ct_patch) and the wind estimator's Cp, dCp/dlambda (cp_dlam_patch) equal
+    cp_ct_eval on both shipped surfaces, inside the data, on every knot (either side) and extrapolated
+    beyond it. Measured: <= 2.4e-13 on Cp (values up to 24 where extrapolated), 8.5e-13 on dCp/dlambda."""
+    surf = load_surface(Aerodynamics(cp_model=model))
+    lam, beta = _points(surf)
+    d = _patch_vs_spline(surf, lam, beta)
+    assert d[0] < 1e-12 and d[1] < 1e-12 and d[2] < 5e-12, d
+
+
+def test_patch_pin_fails_on_a_wrong_cell():
+    """The pin above can fail: one perturbed coefficient (1e-9 on the u^3 w^3 term of one Cp cell that
+    the points cover) is found."""
+    surf = SURF
+    lam, beta = _points(surf, n=50_000)
+    pat = surf.patches.copy()
+    ntx, nty, nlx, nly = (int(v) for v in pat[1:5])
+    o_c = 10 + ntx + nty + (ntx - 4) + (nty - 4) + nlx + nly
+    cell = (10 - 3) * (nty - 7) + (12 - 3)  # lambda span 10, beta span 12: inside the data
+    pat[o_c + 32 * cell + 15] += 1e-9
+    assert _patch_vs_spline(surf, lam, beta, pat)[0] > 1e-11
+
+
+def test_patch_span_lookup_matches_the_binary_search():
+    """The lookup-table span (_span_fast) is the binary search's (_span) for every point, knots included."""
+    import numba as nb
+
+    from wtftc.turbine.aero import _PHEAD, _span, _span_fast
+
+    @nb.njit
+    def mismatches(t, pat, o, n, ol, nl, x0, inv, xs):
+        bad = 0
+        for x in xs:
+            if _span(t, n, x) != _span_fast(pat, o, n, pat, ol, nl, x0, inv, x):
+                bad += 1
+        return bad
+
+    for model in ("wtftc", "package:Cp_Ct_Cq.NREL5MW.txt"):
+        surf = load_surface(Aerodynamics(cp_model=model))
+        p, pat = surf.packed, surf.patches
+        ntx, nty, nlx, nly = (int(v) for v in pat[1:5])
+        lam, beta = _points(surf, n=20_000)
+        o_lx = _PHEAD + ntx + nty + (ntx - 4) + (nty - 4)
+        tx = np.ascontiguousarray(p[8 : 8 + ntx])
+        ty = np.ascontiguousarray(p[8 + ntx : 8 + ntx + nty])
+        assert mismatches(tx, pat, _PHEAD, ntx - 4, o_lx, nlx, pat[5], pat[6], lam) == 0
+        assert mismatches(ty, pat, _PHEAD + ntx, nty - 4, o_lx + nlx, nly, pat[7], pat[8], beta) == 0

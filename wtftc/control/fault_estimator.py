@@ -460,7 +460,7 @@ def _mm_estimate(state, params):
     return est / nw
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=True)
 def _ekf_step(y, state, params, u_a, u_b, learn, first):
     nbuf = int(params[_P_DM]) + 2
     xo = _S_BUF + nbuf
@@ -587,7 +587,7 @@ def _ekf_step(y, state, params, u_a, u_b, learn, first):
             state[po + 7 * a + c] = 0.5 * (p[a, c] + p[c, a])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def fault_estimator_step(y, beta_ref_prev, state, params):
     """One 100 Hz step of the fault estimator; mutates ``state``.
 

@@ -486,7 +486,7 @@ def _blocks_at(params, t0, t1, w, o_q):
     _poly3(params, off, _NY, w, o_dc)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _tustin_fill(params, t0, t1, h, w):
     """The S form at normalised theta into the work area ``w`` (:func:`scratch_len`): M', S = M' -
     (h/2) P(theta) factored in place, Q, B_c, D_c, pivots. No allocation (issue 17)."""
@@ -551,7 +551,7 @@ def tustin_matrices(lu, piv, Mp, Q, Bc, Dc, h):
     return Ad, Bd, Cd, Dd
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _tustin_update(w, n, h):
     """One Tustin sample in the S form on the work area (:func:`_tustin_fill` done, y_s and x_c in place):
     z = S^-1 (x_c + (h/2) B_c y_s), x_c+ = 2 M' z - x_c into ``w``; returns u_s = Q z + D_c y_s."""
@@ -583,7 +583,7 @@ def _tustin_update(w, n, h):
     return us
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _s_output(w, n, o_v):
     """C_d v = Q S^-1 v for v = w[o_v:o_v+n], solved in the z slot of the work area (z is overwritten)."""
     _, o_s, o_q, _, _, o_piv, _, _, o_z, _ = _w_offsets(n)
@@ -653,7 +653,7 @@ def _right_solve_t(lu, piv, zt):
                 zt[p, r] = tmp
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _zoh_fill(params, t0, t1, h, w):
     """The ZOH step's matrices at normalised theta into the work area ``w`` (no allocation, issue 17).
 
@@ -686,7 +686,7 @@ def _zoh_fill(params, t0, t1, h, w):
             at[k, r] *= tsc[r] * f
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _zoh_update(params, w, n, h):
     """One ZOH sample on the work area (:func:`_zoh_fill` done, y_s and x_c in place); x_c+ into ``w``.
 
@@ -800,15 +800,12 @@ def zoh_scaling(mp: list[np.ndarray], pp: list[np.ndarray]) -> np.ndarray:
     return 1.0 / scale
 
 
-@nb.njit(cache=True)
-def lpv_step(t, y, state, params, u):
-    """Kernel step of the LPV controller; layouts in the module docstring."""
-    n = int(params[H_N])
-    nt = int(params[H_N_TRAJ])
-    h = y[Y_TS]
-    tv = params[N_HEADER : N_HEADER + nt]
-    tb = params[N_HEADER + nt : N_HEADER + 2 * nt]
-    # 1. scheduling parameters
+@nb.njit(cache=True, _nrt=False)
+def _scheduling(t, y, state, params, n):
+    """Step 1 of :func:`lpv_step`: the estimators and the clipped scheduling point (v [m/s], theta_f
+    [rad^2/s^2]); stores theta_f in the state. Compiled without reference counting (``_nrt=False``,
+    issue 17): it allocates nothing, and the views it hands the estimators would otherwise cost two
+    atomic operations each per sample."""
     if params[H_WIND_SOURCE] > 0.5:
         wo, wl = int(params[H_WIND_PARAMS]), int(params[H_WIND_PARAMS_LEN])
         so, sl = int(params[H_WIND_STATE]), int(params[H_WIND_STATE_LEN])
@@ -831,6 +828,23 @@ def lpv_step(t, y, state, params, u):
     v = min(max(v, params[H_V_LO]), params[H_V_HI])
     f = min(max(f, params[H_F_LO]), params[H_F_HI])
     state[n + S_THETA_F] = f
+    return v, f
+
+
+@nb.njit(cache=True, _nrt=False)
+def _operating_pitch(params, v):
+    """The trajectory's pitch [rad] at the wind v [m/s] (linear interpolation in the packed table)."""
+    nt = int(params[H_N_TRAJ])
+    return interp(v, params[N_HEADER : N_HEADER + nt], params[N_HEADER + nt : N_HEADER + 2 * nt])
+
+
+@nb.njit(cache=True)
+def lpv_step(t, y, state, params, u):
+    """Kernel step of the LPV controller; layouts in the module docstring."""
+    n = int(params[H_N])
+    h = y[Y_TS]
+    # 1. scheduling parameters
+    v, f = _scheduling(t, y, state, params, n)
     t0 = (v - params[H_V_CENTRE]) / params[H_V_HALF]
     t1 = (f - params[H_F_CENTRE]) / params[H_F_HALF]
     # 2. controller at theta, discretised: Tustin in the S form (one solve per sample), ZOH as the
@@ -855,7 +869,7 @@ def lpv_step(t, y, state, params, u):
         state[n + S_V_OFF] += (h / (tau + h)) * (v - state[n + S_V_OFF])
     elif tau == 0.0:
         state[n + S_V_OFF] = v
-    b_op = interp(state[n + S_V_OFF], tv, tb)
+    b_op = _operating_pitch(params, state[n + S_V_OFF])
     ys0 = (y[Y_OMEGA_G] - params[H_OMEGA_G_NOM]) / params[H_T_Y]
     ys1 = (y[Y_OMEGA_R] - params[H_OMEGA_R_NOM]) / params[H_T_Y + 1]
     ys2 = ((y[Y_BETA1] + y[Y_BETA2] + y[Y_BETA3]) / 3.0 - b_op) / params[H_T_Y + 2]

@@ -31,7 +31,7 @@ Parameter vector layout (``params``, float64) -- owned by this module:
     11 K_dt [N m/rad]    12 B_r [N m s/rad]   13 eta_dt [-]   14 B_g [N m s/rad]
     15..30 A_d (4x4, C order)   31..34 B_d (4,) for T_g
     35..42 K (4x2, C order) stationary Kalman gain
-    43 n_surf            44..44+n_surf-1 packed Cp surface (wtftc.turbine.aero)
+    43 n_surf            44..44+n_surf-1 the Cp surface's patch array (wtftc.turbine.aero.CpSurface.patches)
 
 State vector (``state``): ``[omega_r, omega_g, theta_Delta, T_a, T_g,prev,
 v_hat, beta_filt]`` in SI units.
@@ -54,7 +54,7 @@ import scipy.linalg as sla
 from wtftc.control.interface import Y_BETA1, Y_BETA2, Y_BETA3, Y_OMEGA_G, Y_OMEGA_R, Y_T_G
 from wtftc.discretize import zoh
 from wtftc.params import Turbine
-from wtftc.turbine.aero import cp_ct_eval
+from wtftc.turbine.aero import cp_dlam_patch
 from wtftc.turbine.drivetrain import drive_train_matrices
 
 __all__ = [
@@ -120,7 +120,8 @@ def wind_estimator_params(
     turbine : wtftc.params.Turbine
         Plant parameters (drive train, generator, measurement noise).
     surface : wtftc.turbine.aero.CpSurface
-        The Cp surface the estimator inverts (``.packed``).
+        The Cp surface the estimator inverts (its ``.patches``, evaluated by
+        :func:`wtftc.turbine.aero.cp_dlam_patch`).
     v_range : (float, float)
         Output range [m/s]; every Newton iterate is clipped to it.
     torque_walk_std : float
@@ -177,7 +178,7 @@ def wind_estimator_params(
     d = turbine.drive_train
     g = turbine.generator
     aero = turbine.aerodynamics
-    surf = np.asarray(surface.packed, dtype=np.float64)
+    surf = np.asarray(surface.patches, dtype=np.float64)
     head = [
         ts,
         0.5 * aero.air_density * aero.rotor_area,
@@ -237,7 +238,7 @@ def invert_aero_torque(ta, omega_r, beta, v0, params):
         return v
     for _ in range(n_it):
         lam = omega_r * rad / v
-        cp, dcp_dlam, _dcp_db, _ct = cp_ct_eval(lam, beta, surf)
+        cp, dcp_dlam = cp_dlam_patch(lam, beta, surf)
         f = k_aero * v * v * v * cp / omega_r - ta  # (1)
         df = k_aero * v * v / omega_r * (3.0 * cp - lam * dcp_dlam)  # d(1)/dv
         if df <= 1e-9 * max(abs(ta), 1.0):
@@ -256,7 +257,7 @@ def invert_aero_torque(ta, omega_r, beta, v0, params):
     return v
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def wind_estimator_step(y, state, params):
     """One sample of the estimator: returns v_hat [m/s] and updates ``state``.
 

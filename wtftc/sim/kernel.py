@@ -152,7 +152,7 @@ class KernelPlant(NamedTuple):
     """The plant data of one run, as the compiled loop reads it (built by :func:`simulate`)."""
 
     p: np.ndarray  # plant parameters, layout P_*
-    surf: np.ndarray  # packed Cp/Ct surface (wtftc.turbine.aero)
+    surf: np.ndarray  # the Cp/Ct surface's patch array (wtftc.turbine.aero.CpSurface.patches)
     cum: np.ndarray  # cumulative blade-wind-factor table (factor_table)
     phi_dt: np.ndarray  # drive train (2)-(4): FOH step per level [level, 3, 3]
     gam_dt: np.ndarray  # [level, 3, 2]: inputs T_a (mean), T_g (mean)
@@ -224,9 +224,13 @@ def plant_params(turbine: Turbine, scenario: Scenario, surface: CpSurface) -> np
 # --------------------------------------------------------------------------- compiled pieces
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=True)
 def _controller_step(kind, t, y, state, params, u, tq):
     """Dispatch to the controller's compiled step (see :mod:`wtftc.control.interface`).
+
+    Compiled with numba's reference counting set explicitly (``_nrt=True``): the controllers may
+    allocate, and :func:`_loop`, which calls this, runs without it (it would otherwise pass its
+    setting on).
 
     ``tq``: the torque law of :mod:`wtftc.control.torque` (empty: none); when
     enabled it sets the torque reference of the PI and LPV controllers.
@@ -273,7 +277,7 @@ def _factors_at(psi, radius, hub, m, a_t, k_t, shear_on, shadow_on, out):
         out[j] = blade_wind_factor(psi[j], radius, hub, m, a_t, k_t, shear_on, shadow_on)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _cum_factor(cum, psi):
     n = cum.shape[0] - 1
     two_pi = 2.0 * math.pi
@@ -286,7 +290,7 @@ def _cum_factor(cum, psi):
     return nw * cum[n] + cum[i] + fr * (cum[i + 1] - cum[i])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _mean_factor(cum, psi0, psi1):
     """Mean blade wind factor over the azimuth interval [psi0, psi1] [-]."""
     d = psi1 - psi0
@@ -296,14 +300,14 @@ def _mean_factor(cum, psi0, psi1):
     return (_cum_factor(cum, psi0 + 1e-6) - _cum_factor(cum, psi0)) / 1e-6 if n > 0 else 1.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _aero(x, v_r, fac, p, surf, out):
     """Rotor torque and thrust (1) at the state x: :func:`wtftc.turbine.aero.rotor_loads`; out = [T_a, F, v_eff]."""
     return rotor_loads(x[X_WR], x[X_VT], x[X_B : X_B + 3], v_r, fac, p[P_RHO_A], p[P_R], p[P_LAM_LO], p[P_LAM_HI],
                        p[P_B_LO], p[P_B_HI], surf, out)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _step_factors(cum, x, h, fac):
     psi0 = x[X_PSI]
     psi1 = psi0 + h * x[X_WR]
@@ -312,7 +316,7 @@ def _step_factors(cum, x, h, fac):
         fac[i] = _mean_factor(cum, psi0 + off, psi1 + off)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _hermite(y0, d0, y1, d1, h, th):
     """Cubic Hermite interpolation on [0, h] at the fraction th [-]."""
     t2 = th * th
@@ -320,7 +324,7 @@ def _hermite(y0, d0, y1, d1, h, th):
     return (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + th) * h * d0 + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * h * d1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, pl, aer, fac, fac2, xq, mst):
     """One step of the mechanics over h: drive train (2)-(4), tower, azimuth, with T_a and F (1).
 
@@ -413,7 +417,7 @@ def _mech_step(x, b1, bq1, bq3, tg_mean, v_a, v_b, h, lev, pl, aer, fac, fac2, x
     return 0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _fault_levels(alpha_k, p, h, wn_b, ze_b, pf, pfh, last_alpha):
     """omega_n and zeta of each blade by (6) for this sample; the pitch transition matrices (full and
     half step) are recomputed when a blade's alpha changed. Returns theta_f = mean omega_n^2 [rad^2/s^2]."""
@@ -437,7 +441,7 @@ def _fault_levels(alpha_k, p, h, wn_b, ze_b, pf, pfh, last_alpha):
     return th_f
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _measure(x, noise_k, v_eff, th_f, ts, y):
     """The measurement vector y (layout Y_*): the states plus noise (paper II-E), and the oracles."""
     y[Y_OMEGA_R] = x[X_WR] + noise_k[0]
@@ -450,7 +454,7 @@ def _measure(x, noise_k, v_eff, th_f, ts, y):
     y[Y_TS] = ts
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _record(row, t, x, y, u, v_eff, th_f, p, state, out):
     """Store one sample in row ``row`` of the outputs."""
     f = out.fast
@@ -470,7 +474,7 @@ def _record(row, t, x, y, u, v_eff, th_f, p, state, out):
         out.controller[row, j] = state[out.record_index[j]]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _pitch_step(x, xp, beta_ref, p, pf, pfh, wn_b, ze_b, h):
     """Pitch (5) of each blade over one plant step toward its delayed reference, with the rate and
     range limits; writes xp's pitch entries. Returns int over the step of the blade-mean beta_dot^2
@@ -503,7 +507,7 @@ def _pitch_step(x, xp, beta_ref, p, pf, pfh, wn_b, ze_b, h):
     return bd2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _mechanics(x, xp, tg_mean, v0, v1, h, pl, mst, w):
     """Aero (1), drive train (2)-(4), tower and azimuth over one plant step, with the pitch moving from
     x to xp (cubic Hermite inside the step); two half steps while a blade passes the tower shadow,
@@ -546,10 +550,7 @@ def _run(x, pl, series, n_sub, d_pitch, d_conv, ctrl, u0, out):
     ``out`` :class:`KernelOutputs`; x (layout X_*) is the plant state, updated in place.
     """
     p = pl.p
-    n_samples = series.alpha.shape[0] - 1
-    ts = p[P_TS]
-    h = ts / n_sub
-    deg = 180.0 / math.pi
+    h = p[P_TS] / n_sub
     y = np.zeros(N_Y)
     u = u0.copy()
     xp = np.zeros(N_X)
@@ -567,17 +568,38 @@ def _run(x, pl, series, n_sub, d_pitch, d_conv, ctrl, u0, out):
     last_alpha = np.full(3, -1.0)
     wn_b = np.empty(3)
     ze_b = np.empty(3)
-    ise_b = 0.0
     w = (np.zeros(3), np.ones(3), np.ones(3), np.zeros(N_X), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
          np.zeros(3))
     aer, fac = w[0], w[1]
     _step_factors(pl.cum, x, h, fac)
     status = _aero(x, series.v_rotor[0], fac, p, pl.surf, aer)
     if status != 0:
-        return status, 0, 0.0, ise_b
+        return status, 0, 0.0, 0.0
     mst = np.zeros(N_M)
     mst[M_TA] = aer[0]
     mst[M_F] = aer[1]
+    return _loop(x, pl, series, n_sub, d_pitch, d_conv, ctrl, u, out, y, xp, buf_b, buf_t, pf, pfh, last_alpha, wn_b,
+                 ze_b, w, mst)
+
+
+@nb.njit(cache=True, _nrt=False)
+def _loop(x, pl, series, n_sub, d_pitch, d_conv, ctrl, u, out, y, xp, buf_b, buf_t, pf, pfh, last_alpha, wn_b, ze_b,
+          w, mst):
+    """The time loop of :func:`_run`, over work arrays it allocated.
+
+    Compiled without numba's reference counting (``_nrt=False``): the loop allocates nothing, and the
+    views and tuples it makes of the run's arrays would otherwise cost an atomic increment and
+    decrement each, about 140 per control sample (issue 17: most of a PI run's kernel time).
+    """
+    p = pl.p
+    n_samples = series.alpha.shape[0] - 1
+    ts = p[P_TS]
+    h = ts / n_sub
+    deg = 180.0 / math.pi
+    nb_p = d_pitch + 1
+    nb_c = d_conv + 1
+    ise_b = 0.0
+    aer = w[0]
     m = 0  # global plant-step counter
     row = 0
     for k in range(n_samples):
@@ -652,7 +674,7 @@ class PlantInputs:
 
     def kernel_plant(self) -> KernelPlant:
         """The arrays the compiled loop reads."""
-        return KernelPlant(self.plant, self.surface.packed, self.fac_cum, self.phi_dt, self.gam_dt, self.gsl_dt,
+        return KernelPlant(self.plant, self.surface.patches, self.fac_cum, self.phi_dt, self.gam_dt, self.gsl_dt,
                            self.phi_dh, self.gam_dh, self.phi_tw, self.gam_tw, self.gsl_tw)
 
 
@@ -703,7 +725,7 @@ def initial_state(turbine: Turbine, surface: CpSurface, v0: float, plant: np.nda
         aer = np.zeros(3)
         fac = np.ones(3)
         for _ in range(3):
-            _aero(x, v0, fac, plant, surface.packed, aer)
+            _aero(x, v0, fac, plant, surface.patches, aer)
             x[X_XT] = static_deflection(turbine.tower, aer[1])
     return x
 

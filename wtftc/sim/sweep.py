@@ -234,13 +234,41 @@ def plan_sweep(
     )
 
 
+def _csv_key(rows: list[dict]) -> str:
+    """Digest of the rows, the columns and the pandas release that writes them (``metrics.csv``'s key)."""
+    import hashlib
+    import json
+    from importlib.metadata import version
+
+    doc = json.dumps([list(ROW_COLUMNS), version("pandas"), rows], default=str, allow_nan=True)
+    return hashlib.sha256(doc.encode()).hexdigest()
+
+
 def write_metrics_csv(rows: list[dict], path: Path) -> Path:
-    """Write rows (columns :data:`~wtftc.sim.runner.ROW_COLUMNS`) atomically as CSV."""
+    """Write rows (columns :data:`~wtftc.sim.runner.ROW_COLUMNS`) atomically as CSV.
+
+    A sidecar ``.<name>.key`` holds the digest of the rows (:func:`_csv_key`) and of the bytes
+    written. When both still match, the file already holds exactly these rows and is left as it
+    is: a re-run with every case stored then needs no pandas (issue 17). Anything else (no
+    sidecar, other rows, an edited or truncated CSV) writes the file again.
+    """
+    import hashlib
+
+    path = Path(path)
+    side = path.with_name(f".{path.name}.key")
+    key = _csv_key(rows)
+    try:
+        k_rows, k_csv = side.read_text().split()
+        if k_rows == key and k_csv == hashlib.sha256(path.read_bytes()).hexdigest():
+            return path
+    except (OSError, ValueError):
+        pass
     import pandas as pd
 
-    df = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
-    _atomic_write(Path(path), df.to_csv(index=False, float_format="%.17g").encode())
-    return Path(path)
+    data = pd.DataFrame(rows, columns=list(ROW_COLUMNS)).to_csv(index=False, float_format="%.17g").encode()
+    _atomic_write(path, data)
+    _atomic_write(side, f"{key} {hashlib.sha256(data).hexdigest()}\n".encode())
+    return path
 
 
 def _resolved_doc(plan: SweepPlan) -> dict:

@@ -44,6 +44,7 @@ References
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from functools import lru_cache
@@ -60,6 +61,9 @@ __all__ = [
     "CpSurface",
     "load_surface",
     "cp_ct_eval",
+    "cp_ct_patch",
+    "cp_dlam_patch",
+    "pack_patches",
     "cp",
     "ct",
     "cp_ct_grad",
@@ -110,6 +114,7 @@ class CpSurface:
     lambda_range: tuple[float, float]
     beta_range: tuple[float, float]
     name: str
+    patches: np.ndarray | None = None  # the same surface per knot cell in power form (pack_patches)
 
     @classmethod
     def from_splines(cls, tx, ty, c_cp, c_ct, lambda_range, beta_range, name) -> CpSurface:
@@ -126,11 +131,14 @@ class CpSurface:
         )
         packed = np.concatenate([head, tx, ty, c_cp, c_ct, _recips(tx), _recips(ty)]).astype(np.float64)
         packed.setflags(write=False)
+        patches = pack_patches(tx, ty, c_cp, c_ct)
+        patches.setflags(write=False)
         return cls(
             packed=packed,
             lambda_range=(float(lambda_range[0]), float(lambda_range[1])),
             beta_range=(float(beta_range[0]), float(beta_range[1])),
             name=name,
+            patches=patches,
         )
 
     @classmethod
@@ -142,10 +150,167 @@ class CpSurface:
             )
 
 
-# --------------------------------------------------------------------------- numba evaluator
+# --------------------------------------------------------------------------- power form per knot cell
+#
+# The kernel's evaluator (issue 17). On each knot cell [tx_i, tx_i+1) x [ty_j, ty_j+1) the tensor
+# B-spline is one bicubic polynomial; pack_patches stores its 16 power coefficients for Cp and for
+# Ct in the cell's unit coordinates u = (lambda - tx_i)/(tx_i+1 - tx_i), w = (beta - ty_j)/(ty_j+1 -
+# ty_j), and a lookup table per axis gives the knot span without a search. cp_ct_patch is then two
+# bicubic Horner schemes; it equals cp_ct_eval to rounding (tests/test_aero.py pins the two), and
+# extrapolates outside the data with the same end polynomials.
+#
+# Patch layout (float64)::
+#
+#     [0] format version (1)  [1] n_tx  [2] n_ty  [3] n_lut_x  [4] n_lut_y
+#     [5] lut_x origin  [6] 1/lut_x step  [7] lut_y origin  [8] 1/lut_y step  [9] reserved
+#     [10 : ..+n_tx] knots in lambda    [.. : ..+n_ty] knots in beta [rad]
+#     [.. : ..+n_tx-4] 1/width of each lambda span (0 where empty)   [.. : ..+n_ty-4] the same in beta
+#     [.. : ..+n_lut_x] span index at each lut_x point   [.. : ..+n_lut_y] the same in beta
+#     [.. : ..+32*(n_tx-7)*(n_ty-7)] per cell (lambda-major, spans 3..n-5): 16 Cp, then 16 Ct
+#     coefficients, c[4*p + q] of u^p w^q
+_PHEAD = 10
+_LUT_MAX = 8192  # at most this many lookup points per axis (a finer knot grid is still exact: the
+# span is corrected by comparisons after the lookup)
+
+
+def _span_basis_power(t: np.ndarray, i: int) -> np.ndarray:
+    """Power coefficients of the cubic B-splines B_(i-3..i) on the span [t_i, t_i+1): C[a, p] of s^p,
+    s = x - t_i, by the Cox-de Boor recursion on polynomials."""
+    polys = {i: np.array([1.0, 0.0, 0.0, 0.0])}
+    for k in (1, 2, 3):
+        nxt = {}
+        for j in range(i - k, i + 1):
+            q = np.zeros(4)
+            if j in polys and t[j + k] != t[j]:  # (x - t_j)/(t_j+k - t_j) B_(j,k-1)
+                b = polys[j]
+                q += ((t[i] - t[j]) * b + np.concatenate([[0.0], b[:3]])) / (t[j + k] - t[j])
+            if j + 1 in polys and t[j + k + 1] != t[j + 1]:  # (t_j+k+1 - x)/(t_j+k+1 - t_j+1) B_(j+1,k-1)
+                b = polys[j + 1]
+                q += ((t[j + k + 1] - t[i]) * b - np.concatenate([[0.0], b[:3]])) / (t[j + k + 1] - t[j + 1])
+            nxt[j] = q
+        polys = nxt
+    return np.array([polys[i - 3 + a] for a in range(4)])
+
+
+def _span_lut(t: np.ndarray, n: int) -> tuple[np.ndarray, float, float]:
+    """Span index (as _span) at the points of a uniform grid over [t_3, t_n]: (table, origin, 1/step)."""
+    x0, x1 = float(t[3]), float(t[n])
+    widths = np.diff(t[3 : n + 1])
+    step = max(float(widths[widths > 0].min()) / 2.0, (x1 - x0) / (_LUT_MAX - 1))
+    m = int(math.floor((x1 - x0) / step)) + 1
+    pts = x0 + step * np.arange(m)
+    lut = np.clip(np.searchsorted(t[: n + 1], pts, side="right") - 1, 3, n - 1)
+    return lut.astype(np.float64), x0, 1.0 / step
+
+
+def pack_patches(tx, ty, c_cp, c_ct) -> np.ndarray:
+    """The power-form patch array of a packed surface (layout above), for :func:`cp_ct_patch`."""
+    tx = np.asarray(tx, float)
+    ty = np.asarray(ty, float)
+    mx, my = tx.size - 4, ty.size - 4
+    cp = np.asarray(c_cp, float).reshape(mx, my)
+    ct = np.asarray(c_ct, float).reshape(mx, my)
+    wx = np.diff(tx)[:mx]
+    wy = np.diff(ty)[:my]
+    rx = np.where(wx > 0, 1.0 / np.where(wx > 0, wx, 1.0), 0.0)
+    ry = np.where(wy > 0, 1.0 / np.where(wy > 0, wy, 1.0), 0.0)
+    cells = np.zeros((mx - 3, my - 3, 2, 16))
+    bx = {}
+    by = {}
+    for i in range(3, mx):
+        if wx[i] > 0:
+            bx[i] = _span_basis_power(tx, i) * wx[i] ** np.arange(4)  # in u = s/width
+    for j in range(3, my):
+        if wy[j] > 0:
+            by[j] = _span_basis_power(ty, j) * wy[j] ** np.arange(4)
+    for i, cxi in bx.items():
+        for j, cyj in by.items():
+            for s, c in enumerate((cp, ct)):
+                cells[i - 3, j - 3, s] = (cxi.T @ c[i - 3 : i + 1, j - 3 : j + 1] @ cyj).ravel()
+    lx, x0, ix = _span_lut(tx, mx)
+    ly, y0, iy = _span_lut(ty, my)
+    head = [1.0, tx.size, ty.size, lx.size, ly.size, x0, ix, y0, iy, 0.0]
+    return np.concatenate([head, tx, ty, rx, ry, lx, ly, cells.ravel()]).astype(np.float64)
+
+
+@nb.njit(cache=True, inline='always')
+def _span_fast(t, o, n, lut, ol, nl, x0, inv, x):
+    """Knot span of x as :func:`_span` (3 <= i <= n-1, clamped), from the lookup table, then corrected."""
+    r = (x - x0) * inv
+    if r >= 0.0 and r < nl:
+        i = int(lut[ol + int(r)])
+    elif r >= nl:
+        i = n - 1
+    else:
+        i = 3
+    while i < n - 1 and x >= t[o + i + 1]:
+        i += 1
+    while i > 3 and x < t[o + i]:
+        i -= 1
+    return i
+
+
+@nb.njit(cache=True, inline='always')
+def _patch_cell(lam, beta, pat):
+    """(offset of the cell's coefficients, u, w) for the point (lam, beta) in a patch array."""
+    ntx = int(pat[1])
+    nty = int(pat[2])
+    nlx = int(pat[3])
+    nly = int(pat[4])
+    mx = ntx - 4
+    my = nty - 4
+    o_tx = _PHEAD
+    o_ty = o_tx + ntx
+    o_rx = o_ty + nty
+    o_ry = o_rx + mx
+    o_lx = o_ry + my
+    o_ly = o_lx + nlx
+    o_c = o_ly + nly
+    ix = _span_fast(pat, o_tx, mx, pat, o_lx, nlx, pat[5], pat[6], lam)
+    iy = _span_fast(pat, o_ty, my, pat, o_ly, nly, pat[7], pat[8], beta)
+    u = (lam - pat[o_tx + ix]) * pat[o_rx + ix]
+    w = (beta - pat[o_ty + iy]) * pat[o_ry + iy]
+    return o_c + ((ix - 3) * (my - 3) + iy - 3) * 32, u, w, pat[o_rx + ix]
+
+
+@nb.njit(cache=True, inline='always')
+def _bicubic(c, o, u, w):
+    """sum_p,q c[o + 4p + q] u^p w^q (Horner in w, then in u)."""
+    r = 0.0
+    for p in range(3, -1, -1):
+        q = o + 4 * p
+        r = r * u + (((c[q + 3] * w + c[q + 2]) * w + c[q + 1]) * w + c[q])
+    return r
 
 
 @nb.njit(cache=True)
+def cp_ct_patch(lam, beta, pat):
+    """(Cp, Ct) at (lambda [-], beta [rad]) from a patch array (:attr:`CpSurface.patches`).
+
+    The same surface as :func:`cp_ct_eval`, equal to rounding; the kernel's evaluator (issue 17).
+    """
+    o, u, w, _ = _patch_cell(lam, beta, pat)
+    return _bicubic(pat, o, u, w), _bicubic(pat, o + 16, u, w)
+
+
+@nb.njit(cache=True)
+def cp_dlam_patch(lam, beta, pat):
+    """(Cp, dCp/dlambda) at (lambda [-], beta [rad]) from a patch array: the wind estimator's inversion."""
+    o, u, w, rx = _patch_cell(lam, beta, pat)
+    r = 0.0
+    d = 0.0
+    for p in range(3, -1, -1):
+        q = o + 4 * p
+        a = ((pat[q + 3] * w + pat[q + 2]) * w + pat[q + 1]) * w + pat[q]
+        d = d * u + r
+        r = r * u + a
+    return r, d * rx
+
+
+# --------------------------------------------------------------------------- numba evaluator
+
+
+@nb.njit(cache=True, inline='always')
 def _span(t, ncoef, x):
     """Knot span i (3 <= i <= ncoef-1) with t[i] <= x < t[i+1]; clamped at the ends."""
     lo = 3
@@ -163,7 +328,7 @@ def _span(t, ncoef, x):
     return lo
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def _basis3r(t, i, x, rec, o):
     """Cubic B-spline basis values and derivatives at x in span i, with the reciprocal knot differences of span i at rec[o + 6 i]."""
     q = o + 6 * i
@@ -191,7 +356,7 @@ def _basis3r(t, i, x, rec, o):
     return (c0, c1, c2, c3), (-3.0 * u0, 3.0 * (u0 - u1), 3.0 * (u1 - u2), 3.0 * u2)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def cp_ct_eval(lam, beta, surf):
     """Evaluate a packed surface.
 
@@ -248,15 +413,16 @@ def cp_ct_eval(lam, beta, surf):
     return v, vx, vy, w
 
 
-@nb.njit(cache=True)
-def rotor_loads(omega_r, tower_velocity, beta, v_r, fac, rho_a, radius, lam_lo, lam_hi, b_lo, b_hi, surf, out):
+@nb.njit(cache=True, inline='always')
+def rotor_loads(omega_r, tower_velocity, beta, v_r, fac, rho_a, radius, lam_lo, lam_hi, b_lo, b_hi, pat, out):
     """Rotor torque and thrust of the three blades, (1); out = [T_a [N m], F [N], v_eff [m/s]]; returns a status.
 
     Blade i sees v_i = v_r*fac[i] - x_t' (fac: its wind factor 1 + w_s + w_t,
     :mod:`wtftc.wind`; tower_velocity x_t' [m/s]) at the tip-speed ratio
     lambda_i = omega_r R/v_i and its pitch beta[i] [rad]; each carries one third
     of the rotor: T_a = sum_i rho A v_i^3 Cp(lambda_i, beta_i)/(6 omega_r),
-    F = sum_i rho A v_i^2 Ct(lambda_i, beta_i)/6 (``rho_a`` = rho*A [kg/m]).
+    F = sum_i rho A v_i^2 Ct(lambda_i, beta_i)/6 (``rho_a`` = rho*A [kg/m]); ``pat`` the
+    surface's patch array (:attr:`CpSurface.patches`, evaluated by :func:`cp_ct_patch`).
     Status: 0 ok, 1 NaN, 3 lambda outside [lam_lo, lam_hi], 4 beta outside
     [b_lo, b_hi], 5 omega_r <= 0 or v_i <= 0.
     """
@@ -279,7 +445,7 @@ def rotor_loads(omega_r, tower_velocity, beta, v_r, fac, rho_a, radius, lam_lo, 
         b = beta[i]
         if b < b_lo - 1e-12 or b > b_hi + 1e-12:
             return 4
-        cp, _, _, ct = cp_ct_eval(lam, b, surf)
+        cp, ct = cp_ct_patch(lam, b, pat)
         ta += q * v * v * v * cp / wr  # (1), one third of the rotor per blade
         f += q * v * v * ct
     out[0] = ta

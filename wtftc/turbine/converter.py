@@ -23,7 +23,7 @@ from wtftc import _jit  # noqa: F401  (numba cache folder)
 __all__ = ["converter_step"]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def converter_step(tg, ref, tau, rate, h):
     """Exact step of (7) over h [s]: (T_g(h), mean of T_g over the step) [N m].
 

@@ -52,7 +52,7 @@ __all__ = [
 ]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline='always')
 def air_content_mix(alpha, fault_free, high_air):
     """(6a) / (6b): (1 - alpha)*fault_free + alpha*high_air, for zeta [-] or omega_n [rad/s]."""
     return (1.0 - alpha) * fault_free + alpha * high_air  # (6a), (6b)
