@@ -838,9 +838,14 @@ def _operating_pitch(params, v):
     return interp(v, params[N_HEADER : N_HEADER + nt], params[N_HEADER + nt : N_HEADER + 2 * nt])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=True)
 def lpv_step(t, y, state, params, u):
-    """Kernel step of the LPV controller; layouts in the module docstring."""
+    """Kernel step of the LPV controller; layouts in the module docstring.
+
+    Compiled with numba's reference counting (``_nrt=True``, set explicitly since the kernel's loop
+    runs without it): the explicit step and the latched tracking state allocate. The per-sample
+    work (the estimators, the S-form fill and update, the ZOH step) runs in helpers compiled
+    without it (issue 17)."""
     n = int(params[H_N])
     h = y[Y_TS]
     # 1. scheduling parameters

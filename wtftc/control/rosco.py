@@ -98,7 +98,7 @@ S_CALLS = 2  # calls made by the kernel
 N_S = 3
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=True)  # its avrSWAP view (nb.carray) needs numba's reference counting
 def rosco_step(t, y, state, params, u):
     """One control sample: measurements into avrSWAP, DISCON, demands out (layout in the module docstring).
 

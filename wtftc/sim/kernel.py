@@ -224,13 +224,14 @@ def plant_params(turbine: Turbine, scenario: Scenario, surface: CpSurface) -> np
 # --------------------------------------------------------------------------- compiled pieces
 
 
-@nb.njit(cache=True, _nrt=True)
+@nb.njit(cache=True, _nrt=False)
 def _controller_step(kind, t, y, state, params, u, tq):
     """Dispatch to the controller's compiled step (see :mod:`wtftc.control.interface`).
 
-    Compiled with numba's reference counting set explicitly (``_nrt=True``): the controllers may
-    allocate, and :func:`_loop`, which calls this, runs without it (it would otherwise pass its
-    setting on).
+    Compiled without numba's reference counting, as :func:`_loop` (the setting passes on to the
+    PI and torque-law steps, which allocate nothing); the LPV and ROSCO steps set their own
+    (:func:`wtftc.control.lpv_runtime.lpv_step`: its explicit branches allocate; ROSCO's avrSWAP
+    view).
 
     ``tq``: the torque law of :mod:`wtftc.control.torque` (empty: none); when
     enabled it sets the torque reference of the PI and LPV controllers.
