@@ -7,6 +7,14 @@ gain-scheduled variant, the benchmark-gain PI ``benchmark_pi``, and the AFTC /
 PFTC once they exist). It runs through the same sweep
 code as ``make table1``.
 
+The AFTC and PFTC run the controller files committed beside the baseline
+(``tests/baselines/controllers/``), not the ones this machine synthesises: SDP
+solutions differ across machines (BLAS rounding) by enough to move these metrics
+by 1e-4, so those rows would test the synthesising machine rather than the
+simulator and the runtime. The synthesis is tested by certificate elsewhere. A
+change of the synthesis sources (the files' cache key) fails here with the
+instruction to regenerate deliberately.
+
 Its metrics are compared with ``tests/baselines/ci_metrics.csv``. Tolerance:
 relative 1e-6 on every metric. The runs are deterministic (same seeds, same
 compiled code), so on one machine they match to the last bit; 1e-6 leaves
@@ -16,12 +24,15 @@ by far more. A deliberate change is a visible diff of the CSV:
 
     WTFTC_UPDATE_BASELINES=1 .venv/bin/pytest tests/test_sweep_regression.py
 
-rewrites the baseline (then review ``git diff tests/baselines`` and commit it).
+rewrites the baseline and copies the AFTC and PFTC files of ``results/controllers``
+(synthesised first if needed) into ``tests/baselines/controllers`` (then review
+``git diff tests/baselines`` and commit both).
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -30,12 +41,13 @@ import pytest
 from _simhelp import RESULTS_ROOT
 
 from wtftc.config import load_controller, load_scenario
-from wtftc.errors import WtftcError
 from wtftc.params import Turbine
 from wtftc.sim.executors import SerialExecutor
 from wtftc.sim.sweep import plan_sweep, run_sweep
 
 BASELINE = Path(__file__).parent / "baselines" / "ci_metrics.csv"
+FIXTURES = Path(__file__).parent / "baselines" / "controllers"  # the AFTC / PFTC files of the baseline
+LPV = ("aftc", "pftc")
 DURATION = 300.0
 SEEDS = 2
 RTOL = 1e-6
@@ -54,35 +66,62 @@ def _scenarios():
     return out
 
 
-def _controllers():
+def _fixture_root(base: Path) -> Path:
+    """A results root whose ``results/controllers`` holds the committed AFTC and PFTC files.
+
+    With ``WTFTC_UPDATE_BASELINES`` the files come from this checkout's ``results/controllers``
+    instead (synthesised if missing) and are copied into :data:`FIXTURES`.
+    """
+    from wtftc.cache import cache_key, stable_path
+    from wtftc.config import synthesis_config
+    from wtftc.lpv.store import file_key
     from wtftc.sim.factory import build_controller
 
-    # the shipped PIs (issue 14): the rule-tuned reference, its scheduled variant, the benchmark gains
-    ctrl = {name: load_controller(name) for name in ("reference", "reference_scheduled", "benchmark_pi")}
-    missing = []
-    for name in ("aftc", "pftc"):
+    root = base / "root"
+    (root / "results" / "controllers" / "cache").mkdir(parents=True)
+    for name in LPV:
         cfg = load_controller(name)
-        try:
+        key = cache_key(synthesis_config(cfg), TURBINE)
+        src = FIXTURES / f"{name}.h5"
+        if os.environ.get("WTFTC_UPDATE_BASELINES"):
             build_controller(cfg, TURBINE, load_scenario("nominal7"), root=RESULTS_ROOT)
-        except WtftcError:
-            missing.append(name)
-            continue
-        ctrl[name] = cfg
-    return ctrl, missing
+            FIXTURES.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(stable_path(name, RESULTS_ROOT), src)
+        assert src.is_file(), f"{src} is missing: create it with WTFTC_UPDATE_BASELINES=1"
+        assert file_key(src) == key, (
+            f"{src} was synthesised by another config or code version (its cache key {file_key(src)}, "
+            f"now {key}): the synthesis sources changed. Regenerate it and the baseline deliberately with "
+            "WTFTC_UPDATE_BASELINES=1, then review git diff tests/baselines"
+        )
+        shutil.copyfile(src, root / "results" / "controllers" / "cache" / f"{key}.h5")
+        shutil.copyfile(src, stable_path(name, root))
+    return root
+
+
+def test_fixture_root_refuses_a_stale_controller_file(tmp_path, monkeypatch):
+    """The committed files are used only while their cache key is the current one: a changed key
+    (another code version) fails with the instruction to regenerate, never a silent re-synthesis."""
+    import wtftc.cache
+
+    monkeypatch.delenv("WTFTC_UPDATE_BASELINES", raising=False)
+    monkeypatch.setattr(wtftc.cache, "code_version", lambda: "another-version")
+    with pytest.raises(AssertionError, match="synthesis sources changed"):
+        _fixture_root(tmp_path)
 
 
 @pytest.fixture(scope="module")
 def ci_metrics(tmp_path_factory):
-    ctrl, missing = _controllers()
+    root = _fixture_root(tmp_path_factory.mktemp("ci_root"))
+    # the shipped PIs (issue 14): the rule-tuned reference, its scheduled variant, the benchmark gains;
+    # the AFTC and PFTC from the committed files
+    ctrl = {name: load_controller(name) for name in ("reference", "reference_scheduled", "benchmark_pi", *LPV)}
     plan = plan_sweep(
         study="ci", turbine=TURBINE, scenarios=_scenarios(), controllers=ctrl, seeds=SEEDS,
-        root_entropy=2010, duration=DURATION, out_dir=tmp_path_factory.mktemp("ci"), root=RESULTS_ROOT
+        root_entropy=2010, duration=DURATION, out_dir=tmp_path_factory.mktemp("ci"), root=root
     )
     summary = run_sweep(plan, SerialExecutor())
     assert summary.failed == 0
-    df = pd.DataFrame(summary.rows)
-    df.attrs["missing"] = missing
-    return df
+    return pd.DataFrame(summary.rows)
 
 
 @pytest.fixture(scope="module")
@@ -161,7 +200,7 @@ def test_rule_tuned_scheduled_pi_is_worse_than_the_unscheduled_one_at_15_percent
 def _lpv(df):
     present = set(df.controller)
     if not {"aftc", "pftc"} <= present:
-        pytest.fail(f"the LPV controllers could not be built: {df.attrs.get('missing')}")
+        pytest.fail(f"the LPV controllers did not run: {sorted({'aftc', 'pftc'} - present)}")
 
 
 @pytest.mark.paper
