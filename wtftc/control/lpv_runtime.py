@@ -839,13 +839,71 @@ def _operating_pitch(params, v):
 
 
 @nb.njit(cache=True, _nrt=True)
+def _explicit_matrices(params, t0, t1, h, ys0, ys1, ys2):
+    """(24) at theta, discretised by ``params[H_DISCRETIZATION]`` (the explicit step): (A_d, B_d,
+    C_d, D_d) and the scaled measurement y_s as an array. Allocates (``_nrt=True``)."""
+    Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
+    Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, int(params[H_DISCRETIZATION]))
+    ys = np.empty(_NY)
+    ys[0] = ys0
+    ys[1] = ys1
+    ys[2] = ys2
+    return Ad, Bd, Cd, Dd, ys
+
+
+@nb.njit(cache=True, _nrt=True)
+def _explicit_update(params, t0, t1, h, state, n, ys0, ys1, ys2, xw):
+    """The explicit step's update (reference, ``H_EXPLICIT``, and the ZOH step's fallback on non-finite
+    data); x+ into ``xw[:n]``. Returns (u_s, C_d x+, C_d x). Allocates (``_nrt=True``)."""
+    Ad, Bd, Cd, Dd, ys = _explicit_matrices(params, t0, t1, h, ys0, ys1, ys2)
+    xc = state[:n].copy()
+    us = (Cd @ xc)[0] + (Dd @ ys)[0]
+    xn = Ad @ xc + Bd @ ys
+    xw[:n] = xn
+    return us, (Cd @ xn)[0], (Cd @ xc)[0]
+
+
+@nb.njit(cache=True, _nrt=True)
+def _explicit_tracking(params, t0, t1, h, state, n, ys0, ys1, ys2, u_t):
+    """The latched tracking state from the explicit matrices (explicit step; ZOH latched samples):
+    state[:n] = :func:`_tracking_state`. Allocates (``_nrt=True``)."""
+    Ad, Bd, Cd, Dd, ys = _explicit_matrices(params, t0, t1, h, ys0, ys1, ys2)
+    state[:n] = _tracking_state(Ad, Bd, Cd, Dd, ys, u_t)
+
+
+@nb.njit(cache=True, _nrt=True)
+def _tustin_tracking(w, n, h, u_t, state):
+    """The latched tracking state from the S-form factors (Tustin): state[:n]. Allocates (``_nrt=True``)."""
+    o_ys = _w_offsets(n)[6]
+    lu, piv, Mp, Q, Bc_, Dc_ = _tustin_views(w, n)
+    Ad_, Bd_, Cd_, Dd_ = tustin_matrices(lu, piv, Mp, Q, Bc_, Dc_, h)
+    state[:n] = _tracking_state(Ad_, Bd_, Cd_, Dd_, w[o_ys : o_ys + _NY], u_t)
+
+
+@nb.njit(cache=True, _nrt=True)
+def _lpv_step_fresh(t, y, state, params, u):
+    """:func:`lpv_step` with a fresh work area (a state packed without one: tests). Allocates."""
+    _lpv_core(t, y, state, params, u, np.zeros(scratch_len(int(params[H_N]))))
+
+
+@nb.njit(cache=True, _nrt=False)
 def lpv_step(t, y, state, params, u):
     """Kernel step of the LPV controller; layouts in the module docstring.
 
-    Compiled with numba's reference counting (``_nrt=True``, set explicitly since the kernel's loop
-    runs without it): the explicit step and the latched tracking state allocate. The per-sample
-    work (the estimators, the S-form fill and update, the ZOH step) runs in helpers compiled
-    without it (issue 17)."""
+    Compiled without numba's reference counting (issue 17; set explicitly, so the same whoever
+    calls it first): it allocates nothing itself. What allocates
+    (the explicit step, the latched tracking state, a fresh work area) is in helpers compiled with
+    it (``_nrt=True``) that write their results in place."""
+    so = int(params[H_SCRATCH])
+    if so > 0:  # the work area at the end of the state (factory)
+        _lpv_core(t, y, state, params, u, state[so : so + scratch_len(int(params[H_N]))])
+    else:
+        _lpv_step_fresh(t, y, state, params, u)
+
+
+@nb.njit(cache=True, _nrt=False)
+def _lpv_core(t, y, state, params, u, w):
+    """:func:`lpv_step` on the work area ``w`` (:func:`scratch_len`)."""
     n = int(params[H_N])
     h = y[Y_TS]
     # 1. scheduling parameters
@@ -857,16 +915,10 @@ def lpv_step(t, y, state, params, u):
     explicit = params[H_EXPLICIT] > 0.5
     tustin = int(params[H_DISCRETIZATION]) == 0 and not explicit
     zoh = int(params[H_DISCRETIZATION]) == 1 and not explicit
-    if tustin or zoh:  # the work area: at the end of the state (factory), else a fresh one (tests)
-        so = int(params[H_SCRATCH])
-        w = state[so : so + scratch_len(n)] if so > 0 else np.zeros(scratch_len(n))
-        if tustin:
-            _tustin_fill(params, t0, t1, h, w)
-        else:
-            _zoh_fill(params, t0, t1, h, w)
-    else:
-        Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
-        Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, int(params[H_DISCRETIZATION]))
+    if tustin:
+        _tustin_fill(params, t0, t1, h, w)
+    elif zoh:
+        _zoh_fill(params, t0, t1, h, w)
     # 3. deviations from the trajectory point at the offset wind v_off: v itself (tau = 0),
     # a first-order low-pass of v (tau > 0), or frozen at the initial wind (tau < 0)
     tau = params[H_TAU_OFFSET]
@@ -878,8 +930,10 @@ def lpv_step(t, y, state, params, u):
     ys0 = (y[Y_OMEGA_G] - params[H_OMEGA_G_NOM]) / params[H_T_Y]
     ys1 = (y[Y_OMEGA_R] - params[H_OMEGA_R_NOM]) / params[H_T_Y + 1]
     ys2 = ((y[Y_BETA1] + y[Y_BETA2] + y[Y_BETA3]) / 3.0 - b_op) / params[H_T_Y + 2]
+    _, _, _, _, _, _, o_ys, o_xc, _, o_xn = _w_offsets(n)
+    un_x = 0.0  # the explicit step's C_d x+ and C_d x
+    uc_x = 0.0
     if tustin or zoh:  # Tustin: z = S^-1 (x + (h/2) B_c y): u = Q z + D_c y, x+ = 2 M' z - x (no allocation)
-        _, _, _, _, _, _, o_ys, o_xc, _, o_xn = _w_offsets(n)
         w[o_ys] = ys0
         w[o_ys + 1] = ys1
         w[o_ys + 2] = ys2
@@ -891,16 +945,8 @@ def lpv_step(t, y, state, params, u):
             us, ok = _zoh_update(params, w, n, h)
             if not ok:  # non-finite data: the explicit step below (which then carries the NaN on)
                 zoh = False
-                Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
-                Ad, Bd, Cd, Dd = discretize_nb(Ac, Bc, Cc, Dc, h, 1)
-    if not (tustin or zoh):
-        ys = np.empty(_NY)
-        ys[0] = ys0
-        ys[1] = ys1
-        ys[2] = ys2
-        xc = state[:n].copy()
-        us = (Cd @ xc)[0] + (Dd @ ys)[0]
-        xn = Ad @ xc + Bd @ ys
+    if not (tustin or zoh):  # x+ into the x+ slot of the work area
+        us, un_x, uc_x = _explicit_update(params, t0, t1, h, state, n, ys0, ys1, ys2, w[o_xn : o_xn + n])
     # 4. output; anti-windup by conditional update: the controller state is held while the
     # reference is clipped at a pitch limit and the update would push further into it
     br = b_op + params[H_T_U] * us
@@ -916,48 +962,31 @@ def lpv_step(t, y, state, params, u):
     else:
         state[ip] = 0.0
     u_t = (params[H_BETA_MIN] - b_op) / params[H_T_U]
-    if tustin:
-        if state[ip] > 0.5:
-            lu, piv, Mp, Q, Bc_, Dc_ = _tustin_views(w, n)
-            Ad_, Bd_, Cd_, Dd_ = tustin_matrices(lu, piv, Mp, Q, Bc_, Dc_, h)
-            state[:n] = _tracking_state(Ad_, Bd_, Cd_, Dd_, w[o_ys : o_ys + _NY], u_t)
-        elif clipped == br:
-            for i in range(n):
-                state[i] = w[o_xn + i]
-        else:  # C_d v = Q S^-1 v
+    if state[ip] > 0.5:
+        if tustin:
+            _tustin_tracking(w, n, h, u_t, state)
+        else:  # the explicit matrices (ZOH: latched samples only)
+            _explicit_tracking(params, t0, t1, h, state, n, ys0, ys1, ys2, u_t)
+    elif clipped == br:
+        for i in range(n):
+            state[i] = w[o_xn + i]
+    else:
+        if tustin:  # C_d v = Q S^-1 v
             un = _s_output(w, n, o_xn)
             uc = _s_output(w, n, o_xc)
-            if (br > clipped and un < uc) or (br < clipped and un > uc):
-                for i in range(n):
-                    state[i] = w[o_xn + i]  # moves back toward the admissible range
-    elif zoh:
-        if state[ip] > 0.5:  # the explicit ZOH matrices for the tracking state (latched samples only)
-            Ac, Bc, Cc, Dc = controller_at(params, t0, t1)
-            Ad_, Bd_, Cd_, Dd_ = discretize_nb(Ac, Bc, Cc, Dc, h, 1)
-            state[:n] = _tracking_state(Ad_, Bd_, Cd_, Dd_, w[o_ys : o_ys + _NY], u_t)
-        elif clipped == br:
-            for i in range(n):
-                state[i] = w[o_xn + i]
-        else:  # C_d v = C_c v (ZOH)
+        elif zoh:  # C_d v = C_c v (ZOH)
             o_cc = _w_zoh_offsets(n)[1]
             un = 0.0
             uc = 0.0
             for i in range(n):
                 un += w[o_cc + i] * w[o_xn + i]
                 uc += w[o_cc + i] * w[o_xc + i]
-            if (br > clipped and un < uc) or (br < clipped and un > uc):
-                for i in range(n):
-                    state[i] = w[o_xn + i]  # moves back toward the admissible range
-    else:
-        if state[ip] > 0.5:
-            state[:n] = _tracking_state(Ad, Bd, Cd, Dd, ys, u_t)
-        elif clipped == br:
-            state[:n] = xn
         else:
-            un = (Cd @ xn)[0]
-            uc = (Cd @ xc)[0]
-            if (br > clipped and un < uc) or (br < clipped and un > uc):
-                state[:n] = xn  # moves back toward the admissible range
+            un = un_x
+            uc = uc_x
+        if (br > clipped and un < uc) or (br < clipped and un > uc):
+            for i in range(n):
+                state[i] = w[o_xn + i]  # moves back toward the admissible range
     br = clipped
     state[n + S_BETA_REF] = br
     u[0] = br

@@ -229,8 +229,8 @@ def _controller_step(kind, t, y, state, params, u, tq):
     """Dispatch to the controller's compiled step (see :mod:`wtftc.control.interface`).
 
     Compiled without numba's reference counting, as :func:`_loop` (the setting passes on to the
-    PI and torque-law steps, which allocate nothing); the LPV and ROSCO steps set their own
-    (:func:`wtftc.control.lpv_runtime.lpv_step`: its explicit branches allocate; ROSCO's avrSWAP
+    PI and torque-law steps, which allocate nothing); the LPV step sets the same explicitly
+    (:func:`wtftc.control.lpv_runtime.lpv_step`), the ROSCO step reference counting (its avrSWAP
     view).
 
     ``tq``: the torque law of :mod:`wtftc.control.torque` (empty: none); when
