@@ -4,7 +4,8 @@ The physics is in one module per subsystem, called from here:
 :mod:`wtftc.turbine.pitch` (5)-(6), :mod:`wtftc.turbine.converter` (7),
 :mod:`wtftc.turbine.drivetrain` (2)-(4), :mod:`wtftc.turbine.aero` (1),
 :mod:`wtftc.turbine.tower`, :mod:`wtftc.wind`, and the exact steps from
-:mod:`wtftc.discretize`. This module keeps the loop (:func:`_run` and its
+:mod:`wtftc.discretize`. This module keeps the loop (:func:`_run`, which allocates the work
+arrays, and :func:`_loop`, compiled without numba's reference counting, with its
 steps :func:`_fault_levels`, :func:`_measure`, :func:`_record`,
 :func:`_pitch_step`, :func:`_mechanics`), the state and parameter layouts
 (``X_*``, ``P_*``, ``M_*``, ``OF_*``, ``OB_*``) and the Python side
