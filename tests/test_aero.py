@@ -234,11 +234,13 @@ def test_patch_evaluator_equals_the_bspline_to_rounding(model):
 def test_patch_pin_fails_on_a_wrong_cell():
     """The pin above can fail: one perturbed coefficient (1e-9 on the u^3 w^3 term of one Cp cell that
     the points cover) is found."""
+    from wtftc.turbine.aero import _PHEAD
+
     surf = SURF
     lam, beta = _points(surf, n=50_000)
     pat = surf.patches.copy()
     ntx, nty, nlx, nly = (int(v) for v in pat[1:5])
-    o_c = 10 + ntx + nty + (ntx - 4) + (nty - 4) + nlx + nly
+    o_c = _PHEAD + ntx + nty + (ntx - 4) + (nty - 4) + nlx + nly
     cell = (10 - 3) * (nty - 7) + (12 - 3)  # lambda span 10, beta span 12: inside the data
     pat[o_c + 32 * cell + 15] += 1e-9
     assert _patch_vs_spline(surf, lam, beta, pat)[0] > 1e-11
@@ -254,7 +256,7 @@ def test_patch_span_lookup_matches_the_binary_search():
     def mismatches(t, pat, o, n, ol, nl, x0, inv, xs):
         bad = 0
         for x in xs:
-            if _span(t, n, x) != _span_fast(pat, o, n, pat, ol, nl, x0, inv, x):
+            if _span(t, n, x) != _span_fast(pat, o, n, ol, nl, x0, inv, x):
                 bad += 1
         return bad
 

@@ -235,13 +235,13 @@ def plan_sweep(
 
 
 def _csv_key(rows: list[dict]) -> str:
-    """Digest of the rows, the columns and the pandas release that writes them (``metrics.csv``'s key)."""
-    import hashlib
+    """Content key of the rows, the columns and the pandas release that writes them (``metrics.csv``'s key)."""
     import json
     from importlib.metadata import version
 
-    doc = json.dumps([list(ROW_COLUMNS), version("pandas"), rows], default=str, allow_nan=True)
-    return hashlib.sha256(doc.encode()).hexdigest()
+    from wtftc._store import content_key
+
+    return content_key(json.dumps(list(ROW_COLUMNS)), version("pandas"), json.dumps(rows, default=str, allow_nan=True))
 
 
 def write_metrics_csv(rows: list[dict], path: Path) -> Path:
@@ -252,14 +252,14 @@ def write_metrics_csv(rows: list[dict], path: Path) -> Path:
     is: a re-run with every case stored then needs no pandas (issue 17). Anything else (no
     sidecar, other rows, an edited or truncated CSV) writes the file again.
     """
-    import hashlib
+    from wtftc._store import content_key
 
     path = Path(path)
     side = path.with_name(f".{path.name}.key")
     key = _csv_key(rows)
     try:
         k_rows, k_csv = side.read_text().split()
-        if k_rows == key and k_csv == hashlib.sha256(path.read_bytes()).hexdigest():
+        if k_rows == key and k_csv == content_key(data=path.read_bytes()):
             return path
     except (OSError, ValueError):
         pass
@@ -267,7 +267,7 @@ def write_metrics_csv(rows: list[dict], path: Path) -> Path:
 
     data = pd.DataFrame(rows, columns=list(ROW_COLUMNS)).to_csv(index=False, float_format="%.17g").encode()
     _atomic_write(path, data)
-    _atomic_write(side, f"{key} {hashlib.sha256(data).hexdigest()}\n".encode())
+    _atomic_write(side, f"{key} {content_key(data=data)}\n".encode())
     return path
 
 

@@ -234,25 +234,28 @@ def pack_patches(tx, ty, c_cp, c_ct) -> np.ndarray:
 
 
 @nb.njit(cache=True, inline='always')
-def _span_fast(t, o, n, lut, ol, nl, x0, inv, x):
-    """Knot span of x as :func:`_span` (3 <= i <= n-1, clamped), from the lookup table, then corrected."""
+def _span_fast(pat, o, n, ol, nl, x0, inv, x):
+    """Knot span of x as :func:`_span` (3 <= i <= n-1, clamped) in a patch array: the knots at
+    ``pat[o:]``, the lookup table of ``nl`` points at ``pat[ol:]`` (origin x0, 1/step inv), then
+    corrected by comparisons."""
     r = (x - x0) * inv
     if r >= 0.0 and r < nl:
-        i = int(lut[ol + int(r)])
+        i = int(pat[ol + int(r)])
     elif r >= nl:
         i = n - 1
     else:
         i = 3
-    while i < n - 1 and x >= t[o + i + 1]:
+    while i < n - 1 and x >= pat[o + i + 1]:
         i += 1
-    while i > 3 and x < t[o + i]:
+    while i > 3 and x < pat[o + i]:
         i -= 1
     return i
 
 
 @nb.njit(cache=True, inline='always')
 def _patch_cell(lam, beta, pat):
-    """(offset of the cell's coefficients, u, w) for the point (lam, beta) in a patch array."""
+    """(offset of the cell's coefficients, u, w, 1/width of the lambda span) for the point (lam, beta)
+    in a patch array."""
     ntx = int(pat[1])
     nty = int(pat[2])
     nlx = int(pat[3])
@@ -266,8 +269,8 @@ def _patch_cell(lam, beta, pat):
     o_lx = o_ry + my
     o_ly = o_lx + nlx
     o_c = o_ly + nly
-    ix = _span_fast(pat, o_tx, mx, pat, o_lx, nlx, pat[5], pat[6], lam)
-    iy = _span_fast(pat, o_ty, my, pat, o_ly, nly, pat[7], pat[8], beta)
+    ix = _span_fast(pat, o_tx, mx, o_lx, nlx, pat[5], pat[6], lam)
+    iy = _span_fast(pat, o_ty, my, o_ly, nly, pat[7], pat[8], beta)
     u = (lam - pat[o_tx + ix]) * pat[o_rx + ix]
     w = (beta - pat[o_ty + iy]) * pat[o_ry + iy]
     return o_c + ((ix - 3) * (my - 3) + iy - 3) * 32, u, w, pat[o_rx + ix]
