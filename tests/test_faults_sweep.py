@@ -250,6 +250,13 @@ option_values = st.one_of(
                                                   "--study", "--executor", "--scheduler"]), option_values),
                      min_size=1, max_size=4))
 def test_simulate_arguments_give_exit_0_or_2(in_tmp, opts):
+    # A run stores the PI tunings and the torque law's gain in its results root (here the temporary
+    # cwd) unless this process already holds them. They are not this test's subject: hold them
+    # first for every PI the generated arguments can name. Otherwise the outcome depends on which
+    # examples Hypothesis draws and on the tests that ran before in this process (run alone, or with
+    # an example naming reference_scheduled, it failed on results/controllers/tuning).
+    plan_from_config(scenarios=["nominal7"], controllers=["reference", "reference_scheduled"], duration=1.0,
+                     root=RESULTS_ROOT)
     args = ["simulate"]
     for k, v in opts:
         if k == "--seeds" and v.strip().isdigit() and 3 < int(v) <= 10000:
