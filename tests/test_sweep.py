@@ -198,3 +198,36 @@ def test_an_interrupt_right_after_a_case_is_stored_keeps_metrics_csv_in_sync(tmp
         run_sweep(_plan(out, duration=2.0), SerialExecutor())
     st = folder_status(out)
     assert len(st.finished) == 2 and st.csv_in_sync, (sorted(st.finished), st)
+
+
+def test_metrics_csv_is_left_alone_only_while_its_sidecar_matches(tmp_path):
+    """write_metrics_csv (issue 17): the same rows leave the file untouched (no pandas needed); other
+    rows, an edited file or a missing sidecar write it again, byte for byte what pandas writes."""
+    import math
+
+    from wtftc.sim.runner import ROW_COLUMNS
+    from wtftc.sim.sweep import write_metrics_csv
+
+    rows = [{c: (f"case{i}" if c == "case_id" else 0.1 * (i + 1)) for c in ROW_COLUMNS} for i in range(3)]
+    rows[1][ROW_COLUMNS[-1]] = math.nan
+    path = tmp_path / "metrics.csv"
+    write_metrics_csv(rows, path)
+    want = pd.DataFrame(rows, columns=list(ROW_COLUMNS)).to_csv(index=False, float_format="%.17g").encode()
+    assert path.read_bytes() == want
+    side = tmp_path / ".metrics.csv.key"
+    assert side.is_file()
+    stamp = path.stat().st_mtime_ns
+    time.sleep(0.01)
+    write_metrics_csv(rows, path)  # same rows: left as it is
+    assert path.stat().st_mtime_ns == stamp
+    path.write_bytes(want[:-5])  # a truncated (or edited) file is written again
+    write_metrics_csv(rows, path)
+    assert path.read_bytes() == want
+    side.unlink()  # no sidecar: written again
+    path.write_bytes(b"x")
+    write_metrics_csv(rows, path)
+    assert path.read_bytes() == want
+    rows[0][ROW_COLUMNS[-1]] = 2.5  # other rows
+    write_metrics_csv(rows, path)
+    assert path.read_bytes() == pd.DataFrame(rows, columns=list(ROW_COLUMNS)).to_csv(
+        index=False, float_format="%.17g").encode()
