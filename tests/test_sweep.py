@@ -25,14 +25,14 @@ METRICS = ["ise_omega_g", "ise_beta_dot", "rms_speed_error", "max_overspeed", "m
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _plan(out, *, duration=8.0, seeds=2, controllers=None):
+def _plan(out, *, duration=8.0, seeds=2, controllers=None, study="t"):
     ctrl = controllers or {
         "reference": ReferenceControllerConfig(),
         "scheduled": ReferenceControllerConfig(name="scheduled", scheduled=True),
     }
     scen = {"nominal7": load_scenario("nominal7"), "fault15": load_scenario("fault15")}
     return plan_sweep(
-        study="t", turbine=TURBINE, scenarios=scen, controllers=ctrl, seeds=seeds,
+        study=study, turbine=TURBINE, scenarios=scen, controllers=ctrl, seeds=seeds,
         root_entropy=1234, duration=duration, out_dir=out, root=RESULTS_ROOT
     )
 
@@ -231,3 +231,89 @@ def test_metrics_csv_is_left_alone_only_while_its_sidecar_matches(tmp_path):
     write_metrics_csv(rows, path)
     assert path.read_bytes() == pd.DataFrame(rows, columns=list(ROW_COLUMNS)).to_csv(
         index=False, float_format="%.17g").encode()
+
+
+def _h5(path):
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        data = {k: f[k][()] for k in f}
+        attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
+    return data, attrs
+
+
+def test_a_case_another_study_finished_is_taken_not_run(serial_run, tmp_path):
+    """reuse (issue 17): a case that another study's folder beside --out holds with the same config
+    hash is copied, not run; the copy equals a fresh run of the case in its series and metrics, and
+    only its study and reused_from attributes differ from the source. A folder of the same study, a
+    corrupt source or a stale one (other controller numbers) is never taken from."""
+    import shutil
+
+    root = tmp_path / "results"
+    shutil.copytree(serial_run, root / "a")  # study "t"
+    # the same study beside it: a copy, never taken from
+    s = run_sweep(_plan(root / "c"), SerialExecutor(), reuse=True)
+    assert (s.ran, s.reused) == (8, 0)
+    s = run_sweep(_plan(root / "b", study="u"), SerialExecutor(), reuse=True)
+    assert (s.ran, s.reused, s.skipped, s.failed) == (0, 8, 0, 0)
+    assert set(s.reused_from.values()) == {"a"}
+    fresh = tmp_path / "fresh" / "u"  # the same study run afresh, nothing beside it
+    f = run_sweep(_plan(fresh, study="u"), SerialExecutor(), reuse=True)
+    assert (f.ran, f.reused) == (8, 0)
+    pd.testing.assert_frame_equal(_metrics(root / "b"), _metrics(fresh), check_exact=True)
+    got = pd.read_csv(root / "b" / "metrics.csv")
+    assert set(got.study) == {"u"}
+    for h5 in sorted((fresh / "cases").glob("*.h5")):
+        d_new, a_new = _h5(root / "b" / "cases" / h5.name)
+        d_fresh, a_fresh = _h5(h5)
+        d_src, a_src = _h5(root / "a" / "cases" / h5.name)
+        assert d_new.keys() == d_fresh.keys() == d_src.keys()
+        for k in d_new:
+            np.testing.assert_array_equal(d_new[k], d_fresh[k])
+        assert a_new.pop("reused_from") == "a" and a_new["study"] == "u" and a_src["study"] == "t"
+        timing = ("wall_time", "kernel_time", "git_sha")
+        assert {k: v for k, v in a_new.items() if k not in timing} == {k: v for k, v in a_fresh.items()
+                                                                      if k not in timing}
+        assert {k: v for k, v in a_new.items() if k != "study"} == {k: v for k, v in a_src.items() if k != "study"}
+    # without reuse every case runs
+    s = run_sweep(_plan(root / "d", study="v"), SerialExecutor(), reuse=False)
+    assert (s.ran, s.reused) == (8, 0)
+    # a corrupt source series is not taken (b and d are sources too, so corrupt the case in all)
+    victim = sorted((root / "a" / "cases").glob("*.h5"))[0]
+    for folder in ("a", "b", "c", "d"):
+        h5 = root / folder / "cases" / victim.name
+        h5.write_bytes(h5.read_bytes()[:-100] + b"x" * 100)
+    s = run_sweep(_plan(root / "e", study="w"), SerialExecutor(), reuse=True)
+    assert (s.ran, s.reused) == (1, 7) and victim.stem not in s.reused_from
+    # other controller numbers: another config hash, nothing to take
+    ctrl = {"reference": ReferenceControllerConfig(kp=5.0)}
+    s = run_sweep(_plan(root / "f", study="x", controllers=ctrl), SerialExecutor(), reuse=True)
+    assert (s.ran, s.reused) == (4, 0)
+
+
+def test_cli_reuses_another_studys_case_unless_told_not_to(tmp_path):
+    """wtftc simulate (issue 17): the second study takes the first one's case (same config hash) and
+    says so; --no-reuse runs it again; the HDF5 names the folder it came from."""
+    import h5py
+    from typer.testing import CliRunner
+
+    from wtftc.cli import app
+
+    for name in ("s1", "s2", "s3"):
+        (tmp_path / f"{name}.yaml").write_text(
+            f"name: {name}\nturbine: sloth2010\ncontrollers: [reference]\nscenarios: [nominal7]\nseeds: 1\n"
+            "root_seed: 7\nduration: 20.0\nnormalize: {controller: reference, scenario: nominal7}\nsecondary_normalize: null\n"
+            f"decimation: 10\noutput_dir: {tmp_path / 'results' / name}\n")
+
+    def run(name, *extra):
+        res = CliRunner().invoke(app, ["simulate", "--study", str(tmp_path / f"{name}.yaml"), "-j", "1", *extra])
+        assert res.exit_code == 0, res.output
+        return res.stdout
+
+    assert "1 run, 0 already done" in run("s1")
+    assert "0 run, 1 reused, 0 already done" in run("s2")
+    assert "1 run, 0 already done" in run("s3", "--no-reuse")
+    with h5py.File(tmp_path / "results" / "s2" / "cases" / "nominal7__reference__s000.h5", "r") as f:
+        assert (f.attrs["reused_from"], f.attrs["study"]) == ("s1", "s2")
+    with h5py.File(tmp_path / "results" / "s3" / "cases" / "nominal7__reference__s000.h5", "r") as f:
+        assert "reused_from" not in f.attrs and f.attrs["study"] == "s3"

@@ -310,7 +310,8 @@ class StudyRun:
         s = self.summary
         ok = s.total - s.failed - s.diverged
         return (f"StudyRun({self.study!r}, {s.total} cases: {ok} ok, {s.diverged} diverged, {s.failed} failed; "
-                f"{s.ran} run, {s.skipped} already done, {s.wall_time:.1f} s -> '{self.out_dir}')")
+                f"{s.ran} run, " + (f"{s.reused} reused, " if s.reused else "")
+                + f"{s.skipped} already done, {s.wall_time:.1f} s -> '{self.out_dir}')")
 
 
 def run_study(
@@ -321,6 +322,7 @@ def run_study(
     executor: str = "local",
     scheduler: str | None = None,
     progress=None,
+    reuse: bool = True,
 ) -> StudyRun:
     """Run a study's cases and store them, exactly as ``wtftc simulate --study STUDY``.
 
@@ -340,6 +342,10 @@ def run_study(
         ``"local"`` or ``"dask"`` (then ``scheduler`` is its address).
     progress : callable, optional
         Called with a :class:`wtftc.sim.sweep.SweepProgress` after every case.
+    reuse : bool
+        Take a case that another study's folder beside ``out`` holds with the
+        same config hash instead of running it again (as the CLI; False: as
+        ``--no-reuse``, :func:`wtftc.sim.sweep.run_sweep`).
     """
     from wtftc.errors import ConfigError
     from wtftc.sim.executors import make_executor
@@ -352,7 +358,7 @@ def run_study(
     plan = plan_from_config(study=study, out=Path(out) if out is not None else None, root=Path.cwd())
     ex = make_executor(executor, jobs=jobs, scheduler=scheduler)
     try:
-        summary = run_sweep(plan, ex, progress=progress)
+        summary = run_sweep(plan, ex, progress=progress, reuse=reuse)
     finally:
         ex.close()
     return StudyRun(plan.study, plan.out_dir, summary)

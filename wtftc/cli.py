@@ -672,12 +672,18 @@ def simulate(
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address (with --executor dask).")
     ] = None,
+    reuse: Annotated[
+        bool, typer.Option(help="Take a case that another study's folder beside --out holds with the same "
+                                "config hash (same inputs and model code) instead of running it again.")
+    ] = True,
 ) -> None:
     """Simulate controllers x scenarios (a study, or the given names) and store the results.
 
     Defaults come from the study (table1). With --scenario/--controller/--duration/--seeds
     and no --study or --out, results go to results/simulate. Finished cases are kept:
-    re-running skips them (and re-runs stale or corrupt ones).
+    re-running skips them (and re-runs stale or corrupt ones). A case that another study
+    already ran with the same config hash (results/table1_seeds holds table1's cases) is
+    copied from that folder, its HDF5 marked reused_from; --no-reuse runs it again.
     """
     from wtftc.sim.executors import capped_jobs, make_executor
     from wtftc.sim.sweep import check_resources, plan_from_config, run_sweep
@@ -715,14 +721,15 @@ def simulate(
     _status(f"{len(plan.cases)} case(s) -> {plan.out_dir} ({ex.name}, {ex.jobs} worker(s))")
     try:
         with _SweepProgressView(len(plan.cases), jobs=ex.jobs) as view:
-            summary = run_sweep(plan, ex, progress=view.update)
+            summary = run_sweep(plan, ex, progress=view.update, reuse=reuse)
     except BaseException:
         getattr(ex, "abort", ex.close)()  # an interrupt never waits for the cases in flight
         raise
     ex.close()
     _print_metrics_table(summary.rows)
     typer.echo(
-        f"{summary.ran} run, {summary.skipped} already done, {summary.diverged} diverged, "
+        f"{summary.ran} run, " + (f"{summary.reused} reused, " if summary.reused else "")
+        + f"{summary.skipped} already done, {summary.diverged} diverged, "
         f"{summary.failed} failed in {summary.wall_time:.1f} s -> {summary.metrics_csv}"
     )
     if summary.failed:

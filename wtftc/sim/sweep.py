@@ -10,15 +10,18 @@ computed. :func:`run_sweep` then
    record is missing, whose config hash differs -- *stale* -- or whose HDF5
    does not match its recorded SHA-256 -- *corrupt* -- is run again; a finished
    case is skipped);
-2. runs the rest on an executor (:mod:`wtftc.sim.executors`), storing each
+2. with ``reuse``, takes the unfinished cases that another study's folder
+   beside it holds with the same config hash (same inputs, same model code:
+   the same numbers) instead of running them (:func:`reuse_sources`);
+3. runs the rest on an executor (:mod:`wtftc.sim.executors`), storing each
    finished case atomically as it arrives (so an interrupted sweep loses at
    most the cases in flight);
-3. keeps ``metrics.csv`` equal to the finished cases of the folder: it is
+4. keeps ``metrics.csv`` equal to the finished cases of the folder: it is
    rewritten (atomically) at the start, after every stored case and at the
    end, with one row per finished case -- this plan's in plan order, then
    any other finished case of the folder (an earlier ad-hoc run) by case id
    -- so a kill at any moment leaves it true;
-4. merges ``resolved_config.yaml`` (every config resolved, the root entropy,
+5. merges ``resolved_config.yaml`` (every config resolved, the root entropy,
    the versions, one entry per case) by case: a later run of the same study
    adds its cases, a run of *another* study into the same folder is refused.
 
@@ -49,8 +52,12 @@ from wtftc.params import Scenario, Turbine
 from wtftc.sim.runner import (
     ROW_COLUMNS,
     Case,
+    CaseOutcome,
     _atomic_write,
+    _ordered,
+    _same,
     _unjson,
+    execute_row_base,
     load_completed,
     make_case,
     store_outcome,
@@ -68,6 +75,9 @@ __all__ = [
     "check_resources",
     "estimate_case_bytes",
     "finished_rows",
+    "reuse_sources",
+    "reuse_outcome",
+    "REUSABLE_STATUSES",
     "folder_status",
     "MAX_DURATION_S",
 ]
@@ -109,7 +119,7 @@ class SweepProgress:
     diverged: int
     elapsed: float  # [s] since the sweep started
     case_id: str | None = None
-    status: str | None = None  # status of case_id ("ok", "diverged", "failed", "skipped")
+    status: str | None = None  # status of case_id ("ok", "diverged", "failed", "skipped", "reused")
     message: str | None = None  # e.g. "3 stale cases will be re-run"
 
     @property
@@ -136,6 +146,8 @@ class SweepSummary:
     wall_time: float
     metrics_csv: Path
     interrupted: bool = False
+    reused: int = 0  # taken from another study's folder (:func:`wtftc.sim.runner.reuse_outcome`), not in ``ran``
+    reused_from: dict[str, str] = field(default_factory=dict)  # case id -> source folder
 
 
 def _expand_wind_levels(scenarios: dict[str, Scenario], levels: list[float] | None) -> dict[str, Scenario]:
@@ -539,6 +551,7 @@ def run_sweep(
     *,
     progress: Callable[[SweepProgress], None] | None = None,
     retry_failed: bool = True,
+    reuse: bool = False,
 ) -> SweepSummary:
     """Run the unfinished cases of ``plan`` and write the study's outputs.
 
@@ -552,6 +565,14 @@ def run_sweep(
     retry_failed : bool
         Re-run cases whose stored status is ``failed`` (an exception or a
         killed worker; diverged runs are results and are kept).
+    reuse : bool
+        Before running, take every unfinished case that *another study* has
+        finished with the same config hash from that study's folder, a sibling
+        of ``plan.out_dir`` (:func:`reuse_sources`,
+        :func:`wtftc.sim.runner.reuse_outcome`): the same inputs and model code
+        give the same numbers, so it is copied instead of run again. ``make
+        table1``'s studies share 71 of their 223 cases. The CLI and
+        :func:`wtftc.simulate` do this unless told not to (``--no-reuse``).
 
     Raises
     ------
@@ -565,13 +586,88 @@ def run_sweep(
     check_resources(plan, getattr(ex, "jobs", 1))
     try:
         with folder_lock(plan.out_dir):
-            return _run_locked(plan, ex, progress=progress, retry_failed=retry_failed)
+            return _run_locked(plan, ex, progress=progress, retry_failed=retry_failed, reuse=reuse)
     finally:
         if executor is None:
             ex.close()
 
 
-def _run_locked(plan: SweepPlan, ex, *, progress, retry_failed: bool) -> SweepSummary:
+#: Statuses of a finished case that another study may take over (:func:`reuse_outcome`);
+#: a failed case never is (it is re-run).
+REUSABLE_STATUSES = ("ok", "diverged")
+
+#: Row fields that must agree between a case and the finished case it takes over.
+_REUSE_IDENTITY = ("case_id", "scenario", "controller", "seed_index", "seed", "duration", "config_hash")
+
+
+def reuse_outcome(case: Case, source_cases_dir: Path) -> CaseOutcome | None:
+    """The finished case of *another study* with this case's config hash, as this case's outcome.
+
+    The config hash covers everything that determines a case's numbers
+    (:func:`wtftc.sim.runner.config_hash`: the resolved configs, the controller's numbers,
+    the seed, the duration, the decimation and the model sources) and the runs are
+    deterministic, so running the case again would give the same series and metrics. The
+    source must pass every check of :func:`~wtftc.sim.runner.load_completed` against this
+    case's hash, carry a status of :data:`REUSABLE_STATUSES`, agree on the case's identity,
+    and belong to another study: a folder of the *same* study is a copy (one being compared
+    with a fresh run, say) and is never taken from. The HDF5 keeps its series and
+    attributes except two root attributes: ``study`` (this case's) and ``reused_from``
+    (the source folder's name). The row keeps the source's numbers, including the
+    ``wall_time`` and ``kernel_time`` of the run that computed them. None when there is
+    no such case.
+    """
+    import hashlib
+    import json
+
+    src = Path(source_cases_dir)
+    row, _ = load_completed(src, case.case_id, case.config_hash)
+    if row is None or row.get("status") not in REUSABLE_STATUSES or str(row.get("study")) == case.study:
+        return None
+    want = execute_row_base(case)
+    if any(not _same(row.get(k), want[k]) for k in _REUSE_IDENTITY):
+        return None
+    try:  # read once more and check the bytes taken against the record (a writer may have replaced them)
+        rec = json.loads((src / f"{case.case_id}.done.json").read_text())
+        data = (src / f"{case.case_id}.h5").read_bytes()
+    except (OSError, ValueError):
+        return None
+    if not isinstance(rec, dict) or hashlib.sha256(data).hexdigest() != rec.get("h5_sha256"):
+        return None
+    row = dict(row, study=case.study)
+    return CaseOutcome(case.case_id, _ordered(row), _restamp(data, study=case.study, reused_from=src.parent.name))
+
+
+def _restamp(data: bytes, **attrs: str) -> bytes:
+    """The HDF5 file ``data`` with the given root attributes set (everything else as it was)."""
+    import io
+
+    import h5py
+
+    buf = io.BytesIO(data)
+    with h5py.File(buf, "r+") as f:
+        for k, v in attrs.items():
+            f.attrs[k] = v
+    return buf.getvalue()
+
+
+def reuse_sources(out_dir: Path) -> list[Path]:
+    """The ``cases`` folders a sweep into ``out_dir`` may take finished cases from: those of
+    the other folders beside it (``results/<study>`` beside ``results/<other study>``), by name."""
+    out_dir = Path(out_dir).resolve()
+    parent = out_dir.parent
+    if not parent.is_dir():
+        return []
+    found = []
+    for d in sorted(parent.iterdir()):
+        try:
+            if d.is_dir() and d.resolve() != out_dir and (d / "cases").is_dir():
+                found.append(d / "cases")
+        except OSError:  # an unreadable entry is no source
+            continue
+    return found
+
+
+def _run_locked(plan: SweepPlan, ex, *, progress, retry_failed: bool, reuse: bool = False) -> SweepSummary:
     t0 = time.perf_counter()
     plan.cases_dir.mkdir(parents=True, exist_ok=True)
     write_resolved_config(plan)
@@ -632,7 +728,33 @@ def _run_locked(plan: SweepPlan, ex, *, progress, retry_failed: bool) -> SweepSu
         msg += f"; the folder also holds {len(others)} finished case(s) of earlier runs (kept)"
     report(message=msg)
     interrupted = False
+    reused_from: dict[str, str] = {}
     try:
+        if reuse and todo:
+            sources = reuse_sources(plan.out_dir)
+            left = []
+            for c in todo:
+                outcome, src = None, None
+                for src in sources:
+                    outcome = reuse_outcome(c, src)
+                    if outcome is not None:
+                        break
+                if outcome is None:
+                    left.append(c)
+                    continue
+                store_outcome(outcome, plan.cases_dir)
+                rows[c.case_id] = _unjson(outcome.row)
+                reused_from[c.case_id] = src.parent.name
+                st = outcome.row.get("status")
+                if st in counts:
+                    counts[st] += 1
+                sync_csv()
+                report(c.case_id, "reused")
+            todo = left
+            if reused_from:
+                names = sorted(set(reused_from.values()))
+                report(message=f"{len(reused_from)} case(s) taken from {', '.join(names)} (the same config hash: "
+                                "the same inputs and model code; --no-reuse runs them again)")
         for outcome in ex.run(todo):
             store_outcome(outcome, plan.cases_dir)
             rows[outcome.case_id] = _unjson(outcome.row)
@@ -657,7 +779,7 @@ def _run_locked(plan: SweepPlan, ex, *, progress, retry_failed: bool) -> SweepSu
     return SweepSummary(
         rows=mine_rows,
         total=len(plan.cases),
-        ran=len(rows) - skipped,
+        ran=len(rows) - skipped - len(reused_from),
         skipped=skipped,
         failed=counts["failed"],
         diverged=counts["diverged"],
@@ -665,6 +787,8 @@ def _run_locked(plan: SweepPlan, ex, *, progress, retry_failed: bool) -> SweepSu
         wall_time=time.perf_counter() - t0,
         metrics_csv=csv,
         interrupted=interrupted,
+        reused=len(reused_from),
+        reused_from=reused_from,
     )
 
 
