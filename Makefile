@@ -53,20 +53,19 @@ wheel-smoke:
 synthesize: $(STAMP)
 	$(BIN)/wtftc synthesize --controller all
 
+# the six studies in one simulate: one worker pool for all, and a case that an earlier study
+# ran with the same config hash (table1's are table1_seeds' seed 0) is copied, not run again
+TABLE1_STUDIES := table1,table1_seeds,constant_winds,discretization,discretization_seeds,airsweep
+
 table1: $(STAMP)
 	$(BIN)/wtftc synthesize --controller all
 	$(BIN)/wtftc tune
-	$(BIN)/wtftc simulate --study table1
+	$(BIN)/wtftc simulate --study $(TABLE1_STUDIES)
 	$(BIN)/wtftc table --study table1
-	$(BIN)/wtftc simulate --study table1_seeds
 	$(BIN)/wtftc table --study table1_seeds --gamma
-	$(BIN)/wtftc simulate --study constant_winds
-	$(BIN)/wtftc simulate --study discretization
 	$(BIN)/wtftc table --study discretization
-	$(BIN)/wtftc simulate --study discretization_seeds
 	$(BIN)/python tools/tustin_zoh_pairs.py results/discretization_seeds --plot results/discretization_seeds/tustin_zoh_seeds.png
 	$(BIN)/wtftc plot fig5 --study table1
-	$(BIN)/wtftc simulate --study airsweep
 	$(BIN)/wtftc plot sweep --study airsweep --out results/table1/air_content_sweep.png
 
 nrel5mw: $(STAMP)

@@ -317,3 +317,32 @@ def test_cli_reuses_another_studys_case_unless_told_not_to(tmp_path):
         assert (f.attrs["reused_from"], f.attrs["study"]) == ("s1", "s2")
     with h5py.File(tmp_path / "results" / "s3" / "cases" / "nominal7__reference__s000.h5", "r") as f:
         assert "reused_from" not in f.attrs and f.attrs["study"] == "s3"
+
+
+def test_cli_runs_several_studies_in_one_call(tmp_path):
+    """wtftc simulate --study a,b (issue 17, make table1): the studies run one after the other in one
+    worker pool, each into its own folder, the second taking the first one's case; an override that
+    would apply to both, or two studies writing one folder, is refused with exit 2 before anything runs."""
+    from typer.testing import CliRunner
+
+    from wtftc.cli import app
+
+    def study(name, folder):
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(
+            f"name: {name}\nturbine: sloth2010\ncontrollers: [reference]\nscenarios: [nominal7]\nseeds: 1\n"
+            "root_seed: 7\nduration: 20.0\nnormalize: {controller: reference, scenario: nominal7}\n"
+            f"secondary_normalize: null\ndecimation: 10\noutput_dir: {tmp_path / 'results' / folder}\n")
+        return str(path)
+
+    a, b, c = study("a", "a"), study("b", "b"), study("c", "a")
+    res = CliRunner().invoke(app, ["simulate", "--study", f"{a},{b}", "-j", "2"])
+    assert res.exit_code == 0, res.output
+    assert "1 run, 0 already done" in res.stdout and "0 run, 1 reused, 0 already done" in res.stdout
+    for name in ("a", "b"):
+        assert pd.read_csv(tmp_path / "results" / name / "metrics.csv").study.tolist() == [name]
+    for args, want in (([f"{a},{b}", "--seeds", "2"], "--seeds: overrides one study"),
+                       ([f"{a},{c}"], "both write"), ([f"{a},{a}"], "named more than once")):
+        res = CliRunner().invoke(app, ["simulate", "--study", *args])
+        assert res.exit_code == 2 and want in res.output, res.output
+    assert not (tmp_path / "results" / "c").exists()

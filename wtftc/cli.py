@@ -653,7 +653,11 @@ class Executor(enum.StrEnum):
 @app.command()
 @_handled
 def simulate(
-    study: Annotated[str | None, typer.Option(help="Study name or YAML path (e.g. table1).")] = None,
+    study: Annotated[
+        list[str] | None,
+        typer.Option(help="Study name(s) or YAML path(s) (e.g. table1), comma separated or repeated: "
+                          "several run one after the other in one worker pool."),
+    ] = None,
     scenario: Annotated[
         list[str] | None, typer.Option(help="Scenario name(s), comma separated or repeated.")
     ] = None,
@@ -691,26 +695,47 @@ def simulate(
     if executor == Executor.dask and not scheduler:
         raise ConfigError(["--scheduler: --executor dask needs a scheduler address (tcp://HOST:PORT)"])
     empty = [f"--{k}: no names given (got {v!r}; expected names, comma separated)"
-             for k, v in (("scenario", scenario), ("controller", controller))
+             for k, v in (("study", study), ("scenario", scenario), ("controller", controller))
              if v is not None and _split(v) is None]
     if empty:  # an empty list must not silently mean "the study's defaults"
         raise ConfigError(empty)
+    studies = _split(study) or [None]
+    if len(studies) > 1:
+        given = [f"--{k}" for k, v in (("scenario", scenario), ("controller", controller), ("duration", duration),
+                                       ("seeds", seeds), ("out", out)) if v is not None]
+        bad = [f"{k}: overrides one study (got {len(studies)} studies: {', '.join(studies)}); "
+               "run that study on its own to override it" for k in given]
+        bad += [f"--study: '{s}' is named more than once (expected each study once)"
+                for s in sorted({s for s in studies if studies.count(s) > 1})]
+        if bad:
+            raise ConfigError(bad)
     from wtftc._store import deferred_writes
 
     with deferred_writes():  # the stored tunings, gains and estimators: written only if the run is accepted
         with _Waiting("planning: loading the configs and building the controllers (an LPV controller "
                       "missing from the cache is synthesised first: about a minute for an AFTC, one to three "
                       "minutes for a PFTC)"):
-            plan = plan_from_config(
-                study=study, scenarios=_split(scenario), controllers=_split(controller),
+            plans = [plan_from_config(
+                study=name, scenarios=_split(scenario), controllers=_split(controller),
                 duration=duration, seeds=seeds, out=out, root=Path.cwd(),
-            )
+            ) for name in studies]
+        folders: dict[Path, str] = {}
+        clash = []
+        for plan in plans:  # two studies into one folder: the second would be refused after the first ran
+            key = plan.out_dir.resolve()
+            if key in folders:
+                clash.append(f"--study: '{plan.study}' and '{folders[key]}' both write {plan.out_dir} "
+                             "(their output_dir); run them one at a time with --out")
+            folders.setdefault(key, plan.study)
+        if clash:
+            raise ConfigError(clash)
         n_jobs = jobs
         if executor == Executor.local:
-            n_jobs, why = capped_jobs(jobs, len(plan.cases))
+            n_jobs, why = capped_jobs(jobs, max(len(p.cases) for p in plans))
             if why:
                 _err(f"wtftc: {why}")
-        check_resources(plan, n_jobs or 1)  # before any worker starts
+        for plan in plans:
+            check_resources(plan, n_jobs or 1)  # before any worker starts
         if executor == Executor.dask:
             from wtftc.sim.executors import check_scheduler_address
 
@@ -718,24 +743,27 @@ def simulate(
     if executor == Executor.dask:
         _err(f"wtftc: connecting to the Dask scheduler {scheduler} (up to 30 s)")
     ex = make_executor(executor.value, jobs=n_jobs, scheduler=scheduler)
-    _status(f"{len(plan.cases)} case(s) -> {plan.out_dir} ({ex.name}, {ex.jobs} worker(s))")
+    failed = []
     try:
-        with _SweepProgressView(len(plan.cases), jobs=ex.jobs) as view:
-            summary = run_sweep(plan, ex, progress=view.update, reuse=reuse)
+        for plan in plans:  # one pool for every study: its workers start and load the kernels once
+            _status(f"{len(plan.cases)} case(s) -> {plan.out_dir} ({ex.name}, {ex.jobs} worker(s))")
+            with _SweepProgressView(len(plan.cases), jobs=ex.jobs) as view:
+                summary = run_sweep(plan, ex, progress=view.update, reuse=reuse)
+            _print_metrics_table(summary.rows)
+            typer.echo(
+                f"{summary.ran} run, " + (f"{summary.reused} reused, " if summary.reused else "")
+                + f"{summary.skipped} already done, {summary.diverged} diverged, "
+                f"{summary.failed} failed in {summary.wall_time:.1f} s -> {summary.metrics_csv}"
+            )
+            failed += [r for r in summary.rows if r.get("status") == "failed"]
     except BaseException:
         getattr(ex, "abort", ex.close)()  # an interrupt never waits for the cases in flight
         raise
     ex.close()
-    _print_metrics_table(summary.rows)
-    typer.echo(
-        f"{summary.ran} run, " + (f"{summary.reused} reused, " if summary.reused else "")
-        + f"{summary.skipped} already done, {summary.diverged} diverged, "
-        f"{summary.failed} failed in {summary.wall_time:.1f} s -> {summary.metrics_csv}"
-    )
-    if summary.failed:
-        bad = [r["case_id"] for r in summary.rows if r.get("status") == "failed"]
-        reason = next(r.get("reason") for r in summary.rows if r.get("status") == "failed")
-        raise WtftcError(f"{len(bad)} case(s) failed ({', '.join(bad[:5])}{', ...' if len(bad) > 5 else ''}): {reason}")
+    if failed:
+        bad = [f"{r.get('study')}/{r['case_id']}" if len(plans) > 1 else r["case_id"] for r in failed]
+        raise WtftcError(f"{len(bad)} case(s) failed ({', '.join(bad[:5])}{', ...' if len(bad) > 5 else ''}): "
+                         f"{failed[0].get('reason')}")
 
 
 class _SweepProgressView:
