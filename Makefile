@@ -12,7 +12,7 @@ help:
 	@echo "make test     install (if needed) and run the whole test suite in 2 workers (what CI runs, ~10 min)"
 	@echo "make test-fast  the same without the tests marked slow (~3 min)"
 	@echo "make check    ruff + tests"
-	@echo "make bench    benchmarks: kernel speed, synthesis time, sweep throughput"
+	@echo "make bench    benchmarks: kernel speed, synthesis time, sweep throughput, make table1 warm"
 	@echo "make wheel-smoke  build the wheel, install it without extras in a fresh venv, run it outside the checkout"
 
 $(STAMP): pyproject.toml

@@ -346,3 +346,20 @@ def test_cli_runs_several_studies_in_one_call(tmp_path):
         res = CliRunner().invoke(app, ["simulate", "--study", *args])
         assert res.exit_code == 2 and want in res.output, res.output
     assert not (tmp_path / "results" / "c").exists()
+
+
+def test_the_table1_bench_runs_the_makefile_recipe():
+    """bench/bench_table1.py reads make table1's recipe from the Makefile: one simulate for the six
+    studies (with case sharing), against the recipe before (one simulate per study, every case run)."""
+    from bench.bench_table1 import STUDIES, recipe_before, recipe_today
+
+    today = [c for c in recipe_today() if "simulate" in c]
+    assert len(today) == 1 and today[0][-1] == ",".join(STUDIES) and "--no-reuse" not in today[0]
+    make = (REPO / "Makefile").read_text()
+    assert "wtftc simulate --study $(TABLE1_STUDIES)" in make
+    before = [c for c in recipe_before() if "simulate" in c]
+    assert [c[c.index("--study") + 1] for c in before] == ["table1", "table1_seeds", "constant_winds",
+                                                            "discretization", "discretization_seeds", "airsweep"]
+    assert all(c[-1] == "--no-reuse" for c in before)
+    others = [c[1:] for c in recipe_today() if "simulate" not in c]
+    assert others == [c[1:] for c in recipe_before() if "simulate" not in c]
