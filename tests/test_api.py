@@ -164,6 +164,13 @@ def test_run_study_writes_the_same_files_as_the_cli(tmp_path, monkeypatch, cli_c
     assert again.summary.skipped == 2 and again.summary.ran == 0
     with pytest.raises(wtftc.ConfigError, match="local, dask"):
         wtftc.run_study(str(study), executor="slurm")
+    for name, reuse in (("mini2", True), ("mini3", False)):  # another study beside it: copied unless told not
+        other = tmp_path / f"{name}.yaml"
+        other.write_text(study.read_text().replace("mini", name))
+        s = wtftc.run_study(str(other), jobs=1, reuse=reuse)
+        assert (s.summary.reused, s.summary.ran) == ((2, 0) if reuse else (0, 2)), name
+        assert ("2 reused" in repr(s)) == reuse
+        assert list(wtftc.load_results(tmp_path / "results" / name)["ise_omega_g"]) == list(ours["ise_omega_g"])
 
 
 def test_import_is_lazy_and_old_name_warns():
