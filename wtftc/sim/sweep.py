@@ -146,7 +146,7 @@ class SweepSummary:
     wall_time: float
     metrics_csv: Path
     interrupted: bool = False
-    reused: int = 0  # taken from another study's folder (:func:`wtftc.sim.runner.reuse_outcome`), not in ``ran``
+    reused: int = 0  # taken from another study's folder (:func:`reuse_outcome`), not in ``ran``
     reused_from: dict[str, str] = field(default_factory=dict)  # case id -> source folder
 
 
@@ -568,11 +568,11 @@ def run_sweep(
     reuse : bool
         Before running, take every unfinished case that *another study* has
         finished with the same config hash from that study's folder, a sibling
-        of ``plan.out_dir`` (:func:`reuse_sources`,
-        :func:`wtftc.sim.runner.reuse_outcome`): the same inputs and model code
-        give the same numbers, so it is copied instead of run again. ``make
-        table1``'s studies share 71 of their 223 cases. The CLI and
-        :func:`wtftc.simulate` do this unless told not to (``--no-reuse``).
+        of ``plan.out_dir`` (:func:`reuse_sources`, :func:`reuse_outcome`):
+        the same inputs and model code give the same numbers, so it is copied
+        instead of run again. ``make table1``'s studies share 71 of their 223
+        cases. ``wtftc simulate`` and :func:`wtftc.run_study` do this unless
+        told not to (``--no-reuse``, ``reuse=False``).
 
     Raises
     ------
