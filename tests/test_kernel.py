@@ -152,3 +152,38 @@ def test_blade_slamming_into_the_end_stop_stays_on_the_cp_surface():
     assert r.status == "ok", r.reason
     assert r.beta.min() >= lo - 1e-12
     assert np.isclose(r.beta[-1], lo).all()  # it reached the stop and stayed there
+
+
+def test_kept_wind_and_noise_are_the_fresh_ones_and_the_callers_own(monkeypatch):
+    """kernel._wind_and_noise (issue 17): a second run with the same wind model, seed and length gets
+    the kept wind and noise, equal bit for bit to drawing them again; the caller's arrays are copies
+    (changing them changes nothing kept), a run bigger than the bound is not kept, and a run with
+    them kept is the same run, series and metrics, as one with nothing kept."""
+    from wtftc.sim import kernel
+
+    sc = Scenario(duration=20.0, seed=5, air_content=AirContent(value_pct=15.0))
+    other = sc.model_copy(update={"air_content": AirContent(value_pct=7.0)})  # same wind and noise
+    monkeypatch.setattr(kernel, "_INPUTS_KEPT", type(kernel._INPUTS_KEPT)())
+    fresh = prepare(TURBINE, sc, seed=11)
+    assert len(kernel._INPUTS_KEPT) == 1
+    kept = prepare(TURBINE, other, seed=11)
+    for name in ("v_mean", "v_hub", "v_rotor"):
+        assert np.array_equal(getattr(fresh.wind, name), getattr(kept.wind, name))
+        assert not np.shares_memory(getattr(fresh.wind, name), getattr(kept.wind, name))
+    assert np.array_equal(fresh.noise, kept.noise) and not np.shares_memory(fresh.noise, kept.noise)
+    assert not np.array_equal(fresh.alpha, kept.alpha)  # the fault timeline is the scenario's own
+    kept.noise[:] = 0.0
+    kept.wind.v_rotor[:] = 0.0
+    again = prepare(TURBINE, sc, seed=11)
+    assert np.array_equal(again.noise, fresh.noise) and np.array_equal(again.wind.v_rotor, fresh.wind.v_rotor)
+    assert not np.array_equal(prepare(TURBINE, sc, seed=12).noise, fresh.noise)  # another seed: its own
+    ctrl = pi_for(TURBINE, float(fresh.wind.v_rotor[0]))
+    a = simulate(TURBINE, sc, ctrl, seed=11, decimation=1)  # kept
+    kernel._INPUTS_KEPT.clear()
+    b = simulate(TURBINE, sc, ctrl, seed=11, decimation=1)  # drawn again
+    assert a.ise_omega_g == b.ise_omega_g and np.array_equal(a.omega_g, b.omega_g)
+    assert np.array_equal(a.beta, b.beta)
+    kernel._INPUTS_KEPT.clear()
+    monkeypatch.setattr(kernel, "INPUTS_KEPT_BYTES", 4 * fresh.noise.nbytes)  # this run is over a quarter
+    prepare(TURBINE, sc, seed=11)
+    assert len(kernel._INPUTS_KEPT) == 0

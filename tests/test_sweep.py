@@ -363,3 +363,20 @@ def test_the_table1_bench_runs_the_makefile_recipe():
     assert all(c[-1] == "--no-reuse" for c in before)
     others = [c[1:] for c in recipe_today() if "simulate" not in c]
     assert others == [c[1:] for c in recipe_before() if "simulate" not in c]
+
+
+def test_the_pool_submits_cases_with_the_same_wind_and_noise_back_to_back():
+    """executors.inputs_together (issue 17): grouped by wind model, seed and duration, the groups in
+    the order of their first case, plan order inside each; nothing lost or repeated."""
+    from wtftc.sim.executors import inputs_together
+
+    plan = _plan(Path("/nonexistent"), seeds=3)
+    got = inputs_together(plan.cases)
+    assert sorted(c.case_id for c in got) == sorted(c.case_id for c in plan.cases)
+    seeds = [c.seed for c in got]
+    assert [s for i, s in enumerate(seeds) if i == 0 or s != seeds[i - 1]] == list(dict.fromkeys(
+        c.seed for c in plan.cases))  # each seed's cases back to back, in first-seen order
+    pos = {c.case_id: i for i, c in enumerate(plan.cases)}
+    for s in set(seeds):
+        ids = [pos[c.case_id] for c in got if c.seed == s]
+        assert ids == sorted(ids)

@@ -38,6 +38,7 @@ __all__ = [
     "DaskExecutor",
     "make_executor",
     "warm_cases",
+    "inputs_together",
     "default_jobs",
     "capped_jobs",
 ]
@@ -178,6 +179,23 @@ class SerialExecutor:
         """Nothing to release."""
 
 
+def inputs_together(cases: list[Case]) -> list[Case]:
+    """The cases with the same wind and noise (wind model, seed and duration) back to back.
+
+    The groups come in the order of their first case, and each keeps the plan order, so a pool
+    worker mostly runs cases whose wind and noise it keeps from the one before
+    (:func:`wtftc.sim.kernel._wind_and_noise`; every controller and air content of a seed shares
+    them). Only the order of submission changes: results never depend on it.
+    """
+    def key(c: Case) -> tuple:
+        return c.scenario.wind.model_dump_json(), c.seed, c.duration
+
+    first: dict[tuple, int] = {}
+    for i, c in enumerate(cases):
+        first.setdefault(key(c), i)
+    return sorted(cases, key=lambda c: first[key(c)])
+
+
 class LocalPoolExecutor:
     """A pool of ``jobs`` long-lived, warmed worker processes on this machine.
 
@@ -236,7 +254,7 @@ class LocalPoolExecutor:
             return
         self._warm = warm_cases(cases)
         attempts = {c.case_id: 0 for c in cases}
-        pending: list[Case] = list(cases)
+        pending: list[Case] = inputs_together(cases)
         try:
             while pending:
                 if self._pool is None:

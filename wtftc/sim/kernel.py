@@ -46,6 +46,7 @@ surface, v_i <= 0 or omega_r <= 0) ends the run with a status code.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import math
 import time
@@ -86,7 +87,7 @@ from wtftc.turbine.drivetrain import drive_train_matrices, steady_twist
 from wtftc.turbine.operating_point import operating_point, steady_aero_torque
 from wtftc.turbine.pitch import air_content_mix, rate_limited_step, transition
 from wtftc.turbine.tower import static_deflection, tower_matrices
-from wtftc.wind import blade_wind_factor, wind_series
+from wtftc.wind import WindSeries, blade_wind_factor, wind_series
 
 __all__ = ["simulate", "plant_params", "PlantInputs", "prepare"]
 
@@ -732,6 +733,48 @@ def initial_state(turbine: Turbine, surface: CpSurface, v0: float, plant: np.nda
     return x
 
 
+#: The wind and noise of recent runs, kept per process (:func:`_wind_and_noise`): key -> arrays.
+_INPUTS_KEPT: collections.OrderedDict = collections.OrderedDict()
+#: At most this many bytes of wind and noise are kept per process [B]; a run whose wind and noise
+#: are larger than a quarter of it (more than about 8600 s at 100 Hz) is not kept.
+INPUTS_KEPT_BYTES = 256 * 2**20
+
+
+def _wind_and_noise(turbine: Turbine, scenario: Scenario, seed: int, t: np.ndarray, ts: float):
+    """The run's wind (:func:`wtftc.wind.wind_series`) and measurement noise, both from ``seed``.
+
+    They depend only on the wind model, the rotor radius, the measurement settings, the seed
+    and the sample instants, not on the controller or the fault timeline: every controller and
+    air content of a seed shares them (common random numbers). So the last few are kept in
+    this process (at most :data:`INPUTS_KEPT_BYTES`) and the next run with the same inputs gets
+    copies of them: the same numbers bit for bit, and the caller may change its arrays without
+    touching the kept ones. Returns ``(WindSeries, noise (n + 1, 6) [rad/s, rad/s, N m, rad x 3])``.
+    """
+    me = turbine.measurement
+    n = t.size - 1
+    key = (scenario.wind.model_dump_json(), float(turbine.aerodynamics.radius), me.model_dump_json(), int(seed),
+           n, float(ts), float(t[-1]))
+    kept = _INPUTS_KEPT.get(key)
+    if kept is None:
+        s_wind, s_noise = np.random.SeedSequence(int(seed)).spawn(2)
+        ws = wind_series(scenario.wind, t, ts, turbine.aerodynamics.radius, np.random.default_rng(s_wind))
+        std = np.array(
+            [me.rotor_speed_std, me.generator_speed_std, me.torque_std] + [math.radians(me.pitch_std_deg)] * 3
+        )
+        noise = (np.random.default_rng(s_noise).standard_normal((n + 1, 6)) * std if me.enabled
+                 else np.zeros((n + 1, 6)))
+        arrays = (ws.v_mean, ws.v_hub, ws.v_rotor, noise)
+        # a mean wind read from a CSV file is read again each run (the file may change)
+        if scenario.wind.mean.kind != "csv" and sum(a.nbytes for a in arrays) <= INPUTS_KEPT_BYTES // 4:
+            _INPUTS_KEPT[key] = tuple(a.copy() for a in arrays)  # the caller's arrays stay its own
+            while sum(a.nbytes for v in _INPUTS_KEPT.values() for a in v) > INPUTS_KEPT_BYTES:
+                _INPUTS_KEPT.popitem(last=False)
+        return ws, noise
+    _INPUTS_KEPT.move_to_end(key)
+    v_mean, v_hub, v_rotor, noise = (a.copy() for a in kept)
+    return WindSeries(t, v_mean, v_hub, v_rotor), noise
+
+
 def prepare(
     turbine: Turbine,
     scenario: Scenario,
@@ -748,15 +791,8 @@ def prepare(
         raise ValueError(f"duration must be positive, got {dur}")
     n = int(round(dur / ts))
     t = np.arange(n + 1) * ts
-    ss = np.random.SeedSequence(scenario.seed if seed is None else int(seed))
-    s_wind, s_noise = ss.spawn(2)
-    ws = wind_series(scenario.wind, t, ts, turbine.aerodynamics.radius, np.random.default_rng(s_wind))
+    ws, noise = _wind_and_noise(turbine, scenario, scenario.seed if seed is None else int(seed), t, ts)
     alpha = _alpha_timeline(scenario, turbine, t)
-    me = turbine.measurement
-    std = np.array(
-        [me.rotor_speed_std, me.generator_speed_std, me.torque_std] + [math.radians(me.pitch_std_deg)] * 3
-    )
-    noise = np.random.default_rng(s_noise).standard_normal((n + 1, 6)) * std if me.enabled else np.zeros((n + 1, 6))
     h = ts / n_sub
     a, b = drive_train_matrices(turbine.drive_train)
     at, bt = tower_matrices(turbine.tower)

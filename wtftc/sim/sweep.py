@@ -458,7 +458,8 @@ def available_memory() -> float:
 def check_resources(plan: SweepPlan, workers: int = 1, *, memory: float | None = None) -> None:
     """Refuse up front a sweep whose cases cannot fit in memory.
 
-    ``workers`` cases run at once; each needs :func:`estimate_case_bytes`.
+    ``workers`` cases run at once; each needs :func:`estimate_case_bytes`, and each process
+    running them may also keep up to :data:`wtftc.sim.kernel.INPUTS_KEPT_BYTES` of wind and noise.
 
     Raises
     ------
@@ -466,6 +467,7 @@ def check_resources(plan: SweepPlan, workers: int = 1, *, memory: float | None =
         ``duration: ...`` with the estimate and the longest duration that fits.
     """
     from wtftc.errors import ConfigError
+    from wtftc.sim.kernel import INPUTS_KEPT_BYTES
 
     if not plan.cases:
         return
@@ -473,10 +475,10 @@ def check_resources(plan: SweepPlan, workers: int = 1, *, memory: float | None =
     ts = plan.turbine.measurement.sample_time
     worst = max(plan.cases, key=lambda c: c.duration)
     at_once = max(1, min(int(workers), len(plan.cases)))
-    need = estimate_case_bytes(worst.duration, ts, worst.decimation) * at_once
+    need = (estimate_case_bytes(worst.duration, ts, worst.decimation) + INPUTS_KEPT_BYTES) * at_once
     if need > 0.8 * mem:
         per_s = (estimate_case_bytes(1000.0, ts, worst.decimation) - estimate_case_bytes(0.0, ts, worst.decimation)) / 1000.0
-        fits = max(0.0, (0.8 * mem / at_once - 6e6) / per_s)
+        fits = max(0.0, (0.8 * mem / at_once - 6e6 - INPUTS_KEPT_BYTES) / per_s)
         raise ConfigError([
             f"duration: case '{worst.case_id}' ({worst.duration:g} s, decimation {worst.decimation}) needs about "
             f"{need / 2**30:.3g} GiB with {at_once} at once, {mem / 2**30:.3g} GiB available "
