@@ -187,13 +187,12 @@ def inputs_together(cases: list[Case]) -> list[Case]:
     (:func:`wtftc.sim.kernel._wind_and_noise`; every controller and air content of a seed shares
     them). Only the order of submission changes: results never depend on it.
     """
-    def key(c: Case) -> tuple:
-        return c.scenario.wind.model_dump_json(), c.seed, c.duration
-
+    keys = [(c.scenario.wind.model_dump_json(), c.seed, c.duration) for c in cases]
     first: dict[tuple, int] = {}
-    for i, c in enumerate(cases):
-        first.setdefault(key(c), i)
-    return sorted(cases, key=lambda c: first[key(c)])
+    for i, k in enumerate(keys):
+        first.setdefault(k, i)
+    order = sorted(range(len(cases)), key=lambda i: first[keys[i]])
+    return [cases[i] for i in order]
 
 
 class LocalPoolExecutor:

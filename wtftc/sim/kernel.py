@@ -753,7 +753,7 @@ def _wind_and_noise(turbine: Turbine, scenario: Scenario, seed: int, t: np.ndarr
     me = turbine.measurement
     n = t.size - 1
     key = (scenario.wind.model_dump_json(), float(turbine.aerodynamics.radius), me.model_dump_json(), int(seed),
-           n, float(ts), float(t[-1]))
+           n, float(ts))  # t = arange(n + 1)*ts
     kept = _INPUTS_KEPT.get(key)
     if kept is None:
         s_wind, s_noise = np.random.SeedSequence(int(seed)).spawn(2)

@@ -62,6 +62,7 @@ __all__ = [
     "execute_case",
     "store_outcome",
     "load_completed",
+    "load_completed_series",
     "run_case",
 ]
 
@@ -638,10 +639,18 @@ def load_completed(cases_dir: Path, case_id: str, expected_hash: str | None = No
     *record mismatch*). Failed cases (no HDF5) are returned as they are; the
     sweep decides whether to retry them.
     """
+    row, why, _ = load_completed_series(cases_dir, case_id, expected_hash)
+    return row, why
+
+
+def load_completed_series(
+    cases_dir: Path, case_id: str, expected_hash: str | None = None
+) -> tuple[dict | None, str, bytes]:
+    """:func:`load_completed` and the HDF5 bytes it checked (``b""`` for a failed case or none)."""
     cases_dir = Path(cases_dir)
     rec_path = cases_dir / f"{case_id}.done.json"
     if not rec_path.exists():
-        return None, "missing"
+        return None, "missing", b""
     try:
         rec = json.loads(rec_path.read_text())
         row = _unjson(rec["row"])
@@ -649,24 +658,25 @@ def load_completed(cases_dir: Path, case_id: str, expected_hash: str | None = No
               and rec.get("case_id") == case_id and row.get("case_id") == case_id
               and rec.get("config_hash") == row.get("config_hash"))
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        return None, "corrupt record"
+        return None, "corrupt record", b""
     if not ok:
-        return None, "corrupt record"
+        return None, "corrupt record", b""
     if expected_hash is not None and rec.get("config_hash") != expected_hash:
-        return None, "stale"
+        return None, "stale", b""
+    data = b""
     if rec.get("h5_sha256"):
         h5_path = cases_dir / f"{case_id}.h5"
         try:
             data = h5_path.read_bytes()
         except OSError:
-            return None, "missing series"
+            return None, "missing series", b""
         if hashlib.sha256(data).hexdigest() != rec["h5_sha256"]:
-            return None, "corrupt series"
+            return None, "corrupt series", b""
         if _row_matches_h5(row, data) is not None:
-            return None, "record mismatch"
+            return None, "record mismatch", b""
     elif row.get("status") != "failed":
-        return None, "missing series"
-    return row, "ok"
+        return None, "missing series", b""
+    return row, "ok", data
 
 
 def run_case(

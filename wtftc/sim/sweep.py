@@ -59,6 +59,7 @@ from wtftc.sim.runner import (
     _unjson,
     execute_row_base,
     load_completed,
+    load_completed_series,
     make_case,
     store_outcome,
 )
@@ -146,8 +147,12 @@ class SweepSummary:
     wall_time: float
     metrics_csv: Path
     interrupted: bool = False
-    reused: int = 0  # taken from another study's folder (:func:`reuse_outcome`), not in ``ran``
-    reused_from: dict[str, str] = field(default_factory=dict)  # case id -> source folder
+    reused_from: dict[str, str] = field(default_factory=dict)  # case id -> source folder (:func:`reuse_outcome`)
+
+    @property
+    def reused(self) -> int:
+        """Cases taken from another study's folder (:func:`reuse_outcome`), not counted in ``ran``."""
+        return len(self.reused_from)
 
 
 def _expand_wind_levels(scenarios: dict[str, Scenario], levels: list[float] | None) -> dict[str, Scenario]:
@@ -610,7 +615,7 @@ def reuse_outcome(case: Case, source_cases_dir: Path) -> CaseOutcome | None:
     the seed, the duration, the decimation and the model sources) and the runs are
     deterministic, so running the case again would give the same series and metrics. The
     source must pass every check of :func:`~wtftc.sim.runner.load_completed` against this
-    case's hash, carry a status of :data:`REUSABLE_STATUSES`, agree on the case's identity,
+    case's hash (the bytes copied are the bytes checked), carry a status of :data:`REUSABLE_STATUSES`, agree on the case's identity,
     and belong to another study: a folder of the *same* study is a copy (one being compared
     with a fresh run, say) and is never taken from. The HDF5 keeps its series and
     attributes except two root attributes: ``study`` (this case's) and ``reused_from``
@@ -618,22 +623,12 @@ def reuse_outcome(case: Case, source_cases_dir: Path) -> CaseOutcome | None:
     ``wall_time`` and ``kernel_time`` of the run that computed them. None when there is
     no such case.
     """
-    import hashlib
-    import json
-
     src = Path(source_cases_dir)
-    row, _ = load_completed(src, case.case_id, case.config_hash)
-    if row is None or row.get("status") not in REUSABLE_STATUSES or str(row.get("study")) == case.study:
+    row, _, data = load_completed_series(src, case.case_id, case.config_hash)  # data: the bytes it checked
+    if row is None or not data or row.get("status") not in REUSABLE_STATUSES or str(row.get("study")) == case.study:
         return None
     want = execute_row_base(case)
     if any(not _same(row.get(k), want[k]) for k in _REUSE_IDENTITY):
-        return None
-    try:  # read once more and check the bytes taken against the record (a writer may have replaced them)
-        rec = json.loads((src / f"{case.case_id}.done.json").read_text())
-        data = (src / f"{case.case_id}.h5").read_bytes()
-    except (OSError, ValueError):
-        return None
-    if not isinstance(rec, dict) or hashlib.sha256(data).hexdigest() != rec.get("h5_sha256"):
         return None
     row = dict(row, study=case.study)
     return CaseOutcome(case.case_id, _ordered(row), _restamp(data, study=case.study, reused_from=src.parent.name))
@@ -789,7 +784,6 @@ def _run_locked(plan: SweepPlan, ex, *, progress, retry_failed: bool, reuse: boo
         wall_time=time.perf_counter() - t0,
         metrics_csv=csv,
         interrupted=interrupted,
-        reused=len(reused_from),
         reused_from=reused_from,
     )
 
