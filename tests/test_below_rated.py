@@ -49,3 +49,36 @@ def test_shares_of_a_known_series(tmp_path):
     rows = share_table(tmp_path, TURBINE, SURF, ("pi", "nominal7"))
     assert rows[0]["e2_full_load_ratio"] == pytest.approx(1.0) and math.isclose(rows[0]["e2_below_pct"],
                                                                                  100 * 4000 / 4960)
+
+
+def test_the_stored_rated_wind_is_the_bisected_one_and_is_read_back(tmp_path, monkeypatch):
+    """issue 17: ``wtftc table`` keeps the rated wind (``cache_dir``) instead of bisecting in every call; the
+    bisection stops at adjacent floats, which is where the 60 halvings it ran before ended too."""
+    import json
+
+    import wtftc.turbine.operating_point as op
+
+    def full_load(v):
+        try:
+            return operating_point(v, TURBINE, SURF).beta >= TURBINE.pitch.min_angle
+        except ValueError:
+            return False
+
+    lo, hi = 5.0, 25.0
+    for _ in range(60):  # the bisection before the stop: all 60 halvings
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if full_load(mid) else (mid, hi)
+    v = rated_wind(TURBINE, SURF)
+    assert v == hi and np.nextafter(v, 0.0) == lo  # the same float, its bracket adjacent
+    assert rated_wind(TURBINE, SURF, cache_dir=tmp_path) == v  # computed and stored
+    (rec,) = tmp_path.glob("rated-wind-*.json")
+
+    def no_operating_point(*a, **k):
+        raise AssertionError("bisected again although the rated wind is stored")
+
+    monkeypatch.setattr(op, "operating_point", no_operating_point)
+    assert rated_wind(TURBINE, SURF, cache_dir=tmp_path) == v  # read back, bit for bit
+    monkeypatch.undo()
+    rec.write_text(json.dumps({"format": 1, "key": "another", "value": 11.0}))  # a foreign record
+    assert rated_wind(TURBINE, SURF, cache_dir=tmp_path) == v
+    assert json.loads(rec.read_text())["value"] == v  # recomputed and rewritten

@@ -173,3 +173,30 @@ def test_a_failing_command_exit_is_passed_through_not_an_internal_error(capsys):
 
     with pytest.raises(click.exceptions.Exit):
         failing_click()
+
+
+def test_a_controller_is_read_once_per_process_until_its_file_changes(built, monkeypatch):
+    """issue 17: planning builds each LPV controller once per scenario; its HDF5 is checked and read once
+    while the stable file and the cache entry keep their identity, and again once one is replaced."""
+    import os
+
+    import wtftc.lpv.controller as lc
+    import wtftc.sim.factory as factory
+    from wtftc.config import load_scenario
+    from wtftc.sim.factory import build_controller
+
+    cfg, tb, _, root, res = built
+    factory._LOADED.clear()
+    reads = []
+    real = lc.load_controller
+    monkeypatch.setattr(lc, "load_controller", lambda p: reads.append(p) or real(p))
+    a = build_controller(cfg, tb, load_scenario("nominal7"), root=root)
+    b = build_controller(cfg, tb, load_scenario("nominal7"), root=root)
+    assert len(reads) == 1
+    assert np.array_equal(a.params, b.params) and a.params is not b.params
+    tmp = res.path.with_name(".replaced.h5")
+    shutil.copy(res.path, tmp)
+    os.replace(tmp, res.path)  # the same bytes in another file: checked and read again
+    c = build_controller(cfg, tb, load_scenario("nominal7"), root=root)
+    assert len(reads) == 2 and np.array_equal(a.params, c.params)
+    factory._LOADED.clear()

@@ -95,3 +95,18 @@ def test_run_metrics_no_overspeed_is_zero():
     res = _fake_result()
     res.omega_g = np.full_like(res.t, 160.0)
     assert run_metrics(res, 162.0)["max_overspeed"] == 0.0
+
+
+def test_the_tables_ci_is_scipy_stats_student_t_interval():
+    """issue 17: ``wtftc.report._ci95`` takes the t quantile from scipy.special.stdtrit (scipy.stats costs
+    ~1 s to import per ``wtftc table``); pinned to scipy.stats.t.ppf, bit for bit, for every n it meets."""
+    from scipy import stats
+
+    from wtftc.report import _ci95
+
+    rng = np.random.default_rng(3)
+    for n in (2, 3, 5, 10, 30, 200):
+        x = rng.standard_normal(n)
+        want = float(stats.t.ppf(0.975, n - 1) * np.std(x, ddof=1) / math.sqrt(n))
+        assert _ci95(x) == want
+    assert math.isnan(_ci95(np.array([1.0, np.nan])))

@@ -32,11 +32,28 @@ import numpy as np
 
 from wtftc.params import Turbine
 
-__all__ = ["rated_wind", "CaseShare", "case_share", "share_table", "shares_markdown"]
+__all__ = ["rated_wind", "rated_wind_key", "CaseShare", "case_share", "share_table", "shares_markdown"]
 
 
-def rated_wind(turbine: Turbine, surface) -> float:
-    """Rated wind [m/s]: the lowest steady wind with a full-load point at pitch >= beta_min (bisection)."""
+def rated_wind(turbine: Turbine, surface, *, cache_dir: Path | None = None) -> float:
+    """Rated wind [m/s]: the lowest steady wind with a full-load point at pitch >= beta_min (bisection).
+
+    The bisection runs until its bracket is two adjacent floats, so the result is the smallest
+    float at which the full-load test holds; it takes about 55 operating points (~0.5 s).
+    ``cache_dir``: where the result is kept (``rated-wind-<key>.json``, :func:`rated_wind_key`);
+    the stored float reads back bit-identical, so each ``wtftc table`` does not bisect again.
+    """
+    if cache_dir is not None:
+        from wtftc._store import read_record, write_record
+
+        key = rated_wind_key(turbine, surface)
+        path = Path(cache_dir) / f"rated-wind-{key}.json"
+        v = read_record(path, key, _RATED_FORMAT)
+        if isinstance(v, float):
+            return v
+        v = rated_wind(turbine, surface)
+        write_record(path, key, _RATED_FORMAT, v)
+        return v
     from wtftc.turbine.operating_point import operating_point
 
     def full_load(v: float) -> bool:
@@ -50,11 +67,27 @@ def rated_wind(turbine: Turbine, surface) -> float:
         raise ValueError("no full-load operating point at 25 m/s")
     for _ in range(60):
         mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):  # adjacent floats: every further step would leave them as they are
+            break
         if full_load(mid):
             hi = mid
         else:
             lo = mid
     return hi
+
+
+#: The package files the rated wind depends on (the operating point, the parameter classes).
+RATED_SOURCES = ("below_rated.py", "turbine", "params.py")
+_RATED_FORMAT = 1
+
+
+def rated_wind_key(turbine: Turbine, surface) -> str:
+    """Content address [hex] of :func:`rated_wind`'s result: turbine, surface data and code."""
+    from wtftc._store import code_digest, content_key
+
+    return content_key(f"format {_RATED_FORMAT}", turbine.model_dump_json(),
+                       repr((surface.lambda_range, surface.beta_range)), code_digest(RATED_SOURCES),
+                       data=np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
 
 
 @dataclass(frozen=True)
@@ -109,9 +142,12 @@ def case_share(path: Path, v_rated: float, rated_speed: float, min_angle: float)
     )
 
 
-def share_table(results: Path, turbine: Turbine, surface, normalize: tuple[str, str]) -> list[dict]:
-    """One row per (scenario, controller): shares averaged over seeds and full-load-only Table I ratios."""
-    v_rated = rated_wind(turbine, surface)
+def share_table(results: Path, turbine: Turbine, surface, normalize: tuple[str, str], *,
+                cache_dir: Path | None = None) -> list[dict]:
+    """One row per (scenario, controller): shares averaged over seeds and full-load-only Table I ratios.
+
+    ``cache_dir``: where the rated wind is kept (:func:`rated_wind`)."""
+    v_rated = rated_wind(turbine, surface, cache_dir=cache_dir)
     shares = [case_share(p, v_rated, turbine.generator.rated_speed, turbine.pitch.min_angle)
               for p in sorted((results / "cases").glob("*.h5"))]
     if not shares:

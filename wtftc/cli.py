@@ -972,7 +972,10 @@ def _below_rated_table(study: str, loc) -> None:
             return
         with h5py.File(files[0], "r") as f:
             turbine = Turbine.model_validate_json(f.attrs["turbine_json"])
-    rows = share_table(loc.path, turbine, load_surface(turbine.aerodynamics), loc.normalize)
+    from wtftc.control.pi_tuning import tuning_cache_dir
+
+    rows = share_table(loc.path, turbine, load_surface(turbine.aerodynamics), loc.normalize,
+                       cache_dir=tuning_cache_dir(Path.cwd()))
     if not rows:
         return
     md = shares_markdown(rows, loc.normalize)

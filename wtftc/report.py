@@ -91,9 +91,10 @@ def _ci95(x: np.ndarray) -> float:
     x = x[np.isfinite(x)]
     if x.size < 2:
         return math.nan
-    from scipy import stats
+    # the Student t quantile, what scipy.stats.t.ppf calls: scipy.stats takes ~1 s to import
+    from scipy.special import stdtrit
 
-    return float(stats.t.ppf(0.975, x.size - 1) * np.std(x, ddof=1) / math.sqrt(x.size))
+    return float(stdtrit(x.size - 1, 0.975) * np.std(x, ddof=1) / math.sqrt(x.size))
 
 
 @dataclass

@@ -23,6 +23,7 @@ passed in: no builder writes relative to the current folder.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -125,6 +126,47 @@ def _fault_estimator_params(pitch, sample_time: float, settings, pitch_std_deg, 
     return _FAULT_ESTIMATORS[key].copy()
 
 
+#: LPV controllers read in this process (issue 17), by synthesis config, turbine and results root:
+#: (EnsureResult, LoadedController, identity of the two files). A study builds each LPV controller
+#: once per scenario, and the cache check and the HDF5 read took ~21 of the ~24 ms of a build. An
+#: entry counts only while both files keep their identity (:func:`_file_identity`), so a controller
+#: synthesised or repaired since is read and checked again. At most :data:`LOADED_KEPT` entries.
+_LOADED: OrderedDict[tuple, tuple] = OrderedDict()
+LOADED_KEPT = 64
+
+
+def _file_identity(path: Path) -> tuple:
+    """(resolved path, inode, size [B], mtime [ns]): a file replaced (atomic rename) or rewritten differs."""
+    st = path.stat()
+    return str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _ensured_controller(synth: Any, turbine: Turbine, root: Path):
+    """(EnsureResult, LoadedController) of ``synth`` on ``turbine``: :func:`wtftc.cache.ensure_controller`
+    and :func:`wtftc.lpv.controller.load_controller`, once per process while the files are unchanged."""
+    from wtftc.cache import ensure_controller
+    from wtftc.lpv.controller import load_controller
+    from wtftc.lpv.verify import verify_file
+
+    key = (synth.model_dump_json(), turbine.model_dump_json(), str(Path(root).resolve()))
+    hit = _LOADED.get(key)
+    if hit is not None:
+        res, ctrl, ident = hit
+        try:
+            if ident == (_file_identity(res.path), _file_identity(res.entry)):
+                _LOADED.move_to_end(key)
+                return res, ctrl
+        except OSError:  # a file gone: check (and rebuild) below
+            pass
+    res = ensure_controller(synth, turbine, root=root, verify_fn=lambda p: verify_file(p))
+    ctrl = load_controller(res.path)
+    _LOADED[key] = (res, ctrl, (_file_identity(res.path), _file_identity(res.entry)))
+    _LOADED.move_to_end(key)
+    while len(_LOADED) > LOADED_KEPT:
+        _LOADED.popitem(last=False)
+    return res, ctrl
+
+
 def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> ControllerSpec:
     """Kernel spec for an LPV controller config: loads (or synthesises) ``root/results/controllers/NAME.h5``.
 
@@ -133,14 +175,8 @@ def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> Co
     For the AFTC the fault estimator is always packed and the scenario's
     ``diagnosis_error`` (if any) is applied to the scheduled theta_f.
     """
-    # the cache service and the file reader import the SDP stack (cvxpy): only an LPV run needs it
-    from wtftc.cache import ensure_controller
-    from wtftc.lpv.controller import load_controller
-    from wtftc.lpv.verify import verify_file
-
     synth = synthesis_config(cfg)
-    res = ensure_controller(synth, turbine, root=root, verify_fn=lambda p: verify_file(p))
-    ctrl = load_controller(res.path)
+    res, ctrl = _ensured_controller(synth, turbine, root)  # imported here: only an LPV run needs the cache service
     rt = cfg.runtime
     active = cfg.fault_tolerance != "passive"
     if not active:  # PFTC: no fault information reaches the controller (issue 6)
