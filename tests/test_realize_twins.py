@@ -42,6 +42,8 @@ from wtftc.control.lpv_runtime import (
     S_LATCH,
     S_V_OFF,
     ZOH_SUBSTEP_NORM,
+    _lu_factor_flat,
+    _lu_solve,
     controller_at,
     discretize_nb,
     lpv_params,
@@ -131,6 +133,33 @@ def test_tustin_s_form_matches_the_explicit_realisation(theta):
     got = tustin_matrices(*tustin_at(params, *theta, h), h)
     for g, w, name in zip(got, want, ("Ad", "Bd", "Cd", "Dd"), strict=True):
         np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-10 * np.abs(w).max(), err_msg=name)
+
+
+@pytest.mark.parametrize("n", [1, 9, 11])
+def test_the_kernels_lu_is_lapacks_partial_pivoting(n):
+    """Issue 17: the in-place LU of the LPV step (unsigned loop indices) picks LAPACK's pivots
+    (scipy.linalg.lu_factor, first largest |entry| of the column) and solves like numpy; the
+    matrix's first diagonal entry is zero, so the first step must swap rows."""
+    import scipy.linalg
+
+    rng = np.random.default_rng(n)
+    A = rng.standard_normal((n, n))
+    if n > 1:
+        A[0, 0] = 0.0
+        A[n - 1, 0] = 10.0  # the first pivot comes from the last row
+    off = 3  # the block sits inside a larger work array, as in the state's work area
+    w = np.full(off + n * n + n + 2, np.nan)
+    w[off : off + n * n] = A.ravel()
+    o_piv = off + n * n
+    _lu_factor_flat(w, off, n, o_piv)
+    lu_ref, piv_ref = scipy.linalg.lu_factor(A)
+    np.testing.assert_array_equal(w[o_piv : o_piv + n].astype(int), piv_ref)
+    np.testing.assert_allclose(w[off : off + n * n].reshape(n, n), lu_ref, rtol=1e-12, atol=1e-12)
+    assert np.isnan(w[:off]).all() and np.isnan(w[o_piv + n :]).all()  # nothing outside the block written
+    b = rng.standard_normal(n)
+    x = b.copy()
+    _lu_solve(w[off : off + n * n].reshape(n, n), w[o_piv : o_piv + n], x)
+    np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-11, atol=1e-12)
 
 
 def _step(params, ys_omega_g, explicit, scale=1.0, scratch=False, h=0.01):
