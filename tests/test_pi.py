@@ -120,3 +120,33 @@ def test_pi_holds_mean_speed_within_half_percent_600s(scheduled):
     """Issue 4: mean generator speed within 0.5 % of rated over 600 s at 7 % air."""
     err, res = _mean_speed_error_pct(600.0, scheduled=scheduled)
     assert abs(err) < 0.5
+
+
+def test_the_stored_start_pitch_is_the_operating_points_and_is_read_back(tmp_path, monkeypatch):
+    """issue 17: the reference PI's starting pitch is kept (``cache_dir``), so re-planning stored cases
+    evaluates no Cp; the stored float is the computed one, below rated too (beta_min, issue 14)."""
+    import json
+
+    import wtftc.turbine.operating_point as op
+    from wtftc.control.pi import start_pitch, start_pitch_key
+
+    surf = load_surface(TURBINE.aerodynamics)
+    want = {v: max(operating_point(v, TURBINE, surf).beta, TURBINE.pitch.min_angle) for v in (15.0, 21.0)}
+    want[8.0] = TURBINE.pitch.min_angle  # below rated: no full-load point
+    for v, w in want.items():
+        assert start_pitch(v, TURBINE, surf) == w
+        assert start_pitch(v, TURBINE, surf, cache_dir=tmp_path) == w  # computed and stored
+    assert len(list(tmp_path.glob("start-pitch-*.json"))) == 3  # one record per wind
+
+    def no_operating_point(*a, **k):
+        raise AssertionError("computed again although the start pitch is stored")
+
+    monkeypatch.setattr(op, "operating_point", no_operating_point)
+    for v, w in want.items():
+        assert start_pitch(v, TURBINE, surf, cache_dir=tmp_path) == w  # read back, bit for bit
+    monkeypatch.undo()
+    rec = tmp_path / f"start-pitch-{start_pitch_key(21.0, TURBINE, surf)}.json"
+    doc = json.loads(rec.read_text())
+    rec.write_text(json.dumps({**doc, "key": "another", "value": 0.5}))  # a foreign record
+    assert start_pitch(21.0, TURBINE, surf, cache_dir=tmp_path) == want[21.0]
+    assert json.loads(rec.read_text()) == doc  # recomputed and rewritten

@@ -156,7 +156,8 @@ def test_tightness_fails_when_the_stored_gamma_opt_is_not_the_optimum(pftc_file,
 
 def test_cached_simulate_path_does_not_import_cvxpy(pftc_file, tmp_path):
     """A re-run of a stored study, and building an LPV controller from a stored file, import no SDP code
-    (nor scipy.optimize: the PI tuning and the torque law's optimal gain are stored, issue 17).
+    (nor scipy.optimize: the PI tuning and the torque law's optimal gain are stored, issue 17), and
+    dispatch no compiled (numba) function.
 
     The small PFTC file doubles as a stored controller: copied into the cache of a fresh
     results root under its key, ``pftc`` is a cache hit there (no synthesis). The study itself
@@ -186,11 +187,17 @@ def test_cached_simulate_path_does_not_import_cvxpy(pftc_file, tmp_path):
         "assert spec.name == 'pftc'\n"
         "print('SDP:', sorted(m for m in ('cvxpy', 'clarabel', 'wtftc.lpv.synthesis', 'wtftc.lpv.design',"
         " 'scipy.optimize') if m in sys.modules))\n"
+        "import gc\nfrom numba.core.registry import CPUDispatcher\n"
+        "print('JIT:', sorted(o.py_func.__qualname__ for o in gc.get_objects()"
+        " if isinstance(o, CPUDispatcher) and o.signatures))\n"
     )
     again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert again.returncode == 0, again.stderr[-2000:]
     assert "1 already done" in again.stderr + again.stdout, again.stderr[-2000:]
     assert "SDP: []" in again.stdout, again.stdout
+    # nor any compiled code (numba's first dispatch in a process costs ~0.3 s): the PI's starting pitch
+    # is stored (pi.start_pitch) and the LPV work area's length comes from scratch_len's Python body
+    assert "JIT: []" in again.stdout, again.stdout
 
 
 def test_checksum_memo_still_catches_a_file_changed_after_a_check(pftc_file, tmp_path):

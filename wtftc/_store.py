@@ -8,7 +8,9 @@ error. Floats read back bit-identical: JSON writes their shortest round-trip for
 :func:`deferred_writes` the writes are held and made only when the block ends normally, so a
 command refused after planning (exit 2) leaves no records behind.
 Used for the torque law's optimal gain (:func:`wtftc.control.torque.stored_optimal_gain`)
-and the packed fault estimator (:func:`wtftc.sim.factory.stored_fault_estimator_params`).
+the packed fault estimator (:func:`wtftc.sim.factory.stored_fault_estimator_params`), the rated
+wind (:func:`wtftc.below_rated.rated_wind`) and the reference PI's starting pitch
+(:func:`wtftc.control.pi.start_pitch`).
 """
 
 from __future__ import annotations

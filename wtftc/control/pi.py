@@ -44,7 +44,7 @@ import numpy as np
 from wtftc.control._nb import interp
 from wtftc.control.interface import KIND_PI, U_T_G, Y_OMEGA_G, Y_TS, ControllerSpec
 
-__all__ = ["pi_step", "reference_pi", "gain_schedule", "reference_pi_from_config"]
+__all__ = ["pi_step", "reference_pi", "gain_schedule", "reference_pi_from_config", "start_pitch"]
 
 
 @nb.njit(cache=True)
@@ -174,6 +174,50 @@ def gain_schedule(
     return beta, ref / dtdb
 
 
+#: Sources of :func:`start_pitch`'s result (the operating point and the turbine model), in its record's key.
+START_PITCH_SOURCES = ("control/pi.py", "turbine", "params.py")
+_START_FORMAT = 1
+
+
+def start_pitch_key(initial_wind: float, turbine, surface) -> str:
+    """Content address [hex] of :func:`start_pitch`'s result: the wind, turbine, surface data and code."""
+    from wtftc._store import code_digest, content_key
+
+    return content_key(f"format {_START_FORMAT}", repr(float(initial_wind)), turbine.model_dump_json(),
+                       repr((surface.lambda_range, surface.beta_range)), code_digest(START_PITCH_SOURCES),
+                       data=np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
+
+
+def start_pitch(initial_wind: float, turbine, surface, *, cache_dir=None) -> float:
+    """The reference PI's starting pitch [rad]: the steady full-load pitch at ``initial_wind`` [m/s],
+    at least beta_min; beta_min below rated (no full-load point, issue 14).
+
+    ``cache_dir``: where the result is kept (``start-pitch-<key>.json``, :func:`start_pitch_key`,
+    :mod:`wtftc._store`); the float reads back bit-identical, so planning stored cases evaluates
+    no Cp (issue 17: a re-run of a stored study then dispatches no compiled code).
+    """
+    if cache_dir is not None:
+        from pathlib import Path
+
+        from wtftc._store import read_record, write_record
+
+        key = start_pitch_key(initial_wind, turbine, surface)
+        path = Path(cache_dir) / f"start-pitch-{key}.json"
+        v = read_record(path, key, _START_FORMAT)
+        if isinstance(v, float):
+            return v
+        v = start_pitch(initial_wind, turbine, surface)
+        write_record(path, key, _START_FORMAT, v)
+        return v
+    from wtftc.turbine.operating_point import operating_point
+
+    try:
+        op = operating_point(float(initial_wind), turbine, surface)
+        return float(max(op.beta, turbine.pitch.min_angle))
+    except ValueError:  # below rated: the pitch starts at its lower limit (issue 14)
+        return float(turbine.pitch.min_angle)
+
+
 def reference_pi_from_config(cfg, turbine, surface, *, initial_wind: float, tuning_cache=None) -> ControllerSpec:
     """The reference PI of a :class:`wtftc.config.ReferenceControllerConfig`.
 
@@ -191,13 +235,7 @@ def reference_pi_from_config(cfg, turbine, surface, *, initial_wind: float, tuni
     tuning_cache : pathlib.Path, optional
         Folder of stored tunings (:func:`wtftc.control.pi_tuning.pi_gains`); None: per process only.
     """
-    from wtftc.turbine.operating_point import operating_point
-
-    try:
-        op = operating_point(float(initial_wind), turbine, surface)
-        beta0 = max(op.beta, turbine.pitch.min_angle)
-    except ValueError:  # below rated: the pitch starts at its lower limit (issue 14)
-        beta0 = turbine.pitch.min_angle
+    beta0 = start_pitch(initial_wind, turbine, surface, cache_dir=tuning_cache)
     t_g = turbine.generator.rated_torque  # the constant full-load torque (the torque law overrides it)
     sb = sf = None
     if cfg.scheduled:

@@ -222,8 +222,9 @@ def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> Co
         off += ds.size
     # the per-sample work area of the S-form step (issue 17: no allocation per sample)
     params[lr.H_SCRATCH] = off
-    parts.append(np.zeros(lr.scratch_len(n)))
-    off += lr.scratch_len(n)
+    n_w = lr.scratch_len.py_func(n)  # the compiled function's Python body: planning dispatches no numba code
+    parts.append(np.zeros(n_w))
+    off += n_w
     state0 = np.concatenate([np.asarray(x, float) for x in parts])
     return ControllerSpec(
         name=cfg.name, kind=KIND_LPV, params=params, state0=state0,
