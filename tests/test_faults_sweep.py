@@ -111,10 +111,13 @@ def test_cli_refuses_huge_durations_with_exit_2(in_tmp, monkeypatch):
     import wtftc.control.pi_tuning as pt
     import wtftc.control.torque as tq
 
-    # as in a fresh process: the PI tuning and the optimal gain are not known yet, so planning
+    # as in a fresh process: the PI tuning, the optimal gain and the start pitch are not known yet, so planning
     # computes them; a refused run must not leave their records behind (wtftc._store.deferred_writes)
     monkeypatch.setattr(pt, "_CACHE", {})
     monkeypatch.setattr(tq, "_GAINS", {})
+    import wtftc.control.pi as pi
+
+    monkeypatch.setattr(pi, "_START_PITCHES", {})  # the PI's starting pitch too (pi.start_pitch)
     for d in ("1e9", "inf", "nan", "0", "-5"):
         res = runner.invoke(cli.app, ["simulate", "--scenario", "nominal7", "--controller", "reference",
                                       "--duration", d])
@@ -255,8 +258,10 @@ def test_simulate_arguments_give_exit_0_or_2(in_tmp, opts):
     # first for every PI the generated arguments can name. Otherwise the outcome depends on which
     # examples Hypothesis draws and on the tests that ran before in this process (run alone, or with
     # an example naming reference_scheduled, it failed on results/controllers/tuning).
-    plan_from_config(scenarios=["nominal7"], controllers=["reference", "reference_scheduled"], duration=1.0,
-                     root=RESULTS_ROOT)
+    # The same holds for the PI's starting pitch at each scenario's initial wind (pi.start_pitch): both
+    # scenarios the generated values can reach, nominal7 and (through --study table1) fault15.
+    plan_from_config(scenarios=["nominal7", "fault15"], controllers=["reference", "reference_scheduled"],
+                     duration=1.0, root=RESULTS_ROOT)
     args = ["simulate"]
     for k, v in opts:
         if k == "--seeds" and v.strip().isdigit() and 3 < int(v) <= 10000:

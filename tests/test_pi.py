@@ -127,8 +127,11 @@ def test_the_stored_start_pitch_is_the_operating_points_and_is_read_back(tmp_pat
     evaluates no Cp; the stored float is the computed one, below rated too (beta_min, issue 14)."""
     import json
 
+    import wtftc.control.pi as pi
     import wtftc.turbine.operating_point as op
     from wtftc.control.pi import start_pitch, start_pitch_key
+
+    monkeypatch.setattr(pi, "_START_PITCHES", {})  # as in a fresh process
 
     surf = load_surface(TURBINE.aerodynamics)
     want = {v: max(operating_point(v, TURBINE, surf).beta, TURBINE.pitch.min_angle) for v in (15.0, 21.0)}
@@ -142,9 +145,11 @@ def test_the_stored_start_pitch_is_the_operating_points_and_is_read_back(tmp_pat
         raise AssertionError("computed again although the start pitch is stored")
 
     monkeypatch.setattr(op, "operating_point", no_operating_point)
+    monkeypatch.setattr(pi, "_START_PITCHES", {})  # a new process: from the records
     for v, w in want.items():
         assert start_pitch(v, TURBINE, surf, cache_dir=tmp_path) == w  # read back, bit for bit
-    monkeypatch.undo()
+    monkeypatch.setattr(op, "operating_point", operating_point)
+    monkeypatch.setattr(pi, "_START_PITCHES", {})
     rec = tmp_path / f"start-pitch-{start_pitch_key(21.0, TURBINE, surf)}.json"
     doc = json.loads(rec.read_text())
     rec.write_text(json.dumps({**doc, "key": "another", "value": 0.5}))  # a foreign record

@@ -263,10 +263,16 @@ def dry_design(cfg: LPVControllerConfig, path):
 
 def runtime_digest(cfg: LPVControllerConfig, h5) -> str:
     """Digest of the kernel-ready controller spec built from the (dry-run) file ``h5``."""
+    from collections import OrderedDict
+
+    import wtftc.sim.factory as factory
     from wtftc.sim.factory import build_controller
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(wcache, "ensure_controller", lambda *a, **k: types.SimpleNamespace(path=h5))
+    mp.setattr(wcache, "ensure_controller", lambda *a, **k: types.SimpleNamespace(path=h5, entry=h5))
+    # the controllers read in this process (factory._LOADED, keyed on the synthesis config) would serve
+    # another dry-run file of the same synthesis: this build reads h5
+    mp.setattr(factory, "_LOADED", OrderedDict())
     try:
         spec = build_controller(cfg, TURBINE, load_scenario("nominal7"), root=RESULTS_ROOT)
     finally:

@@ -177,6 +177,7 @@ def gain_schedule(
 #: Sources of :func:`start_pitch`'s result (the operating point and the turbine model), in its record's key.
 START_PITCH_SOURCES = ("control/pi.py", "turbine", "params.py")
 _START_FORMAT = 1
+_START_PITCHES: dict[str, float] = {}  # by start_pitch_key: held per process once read or computed
 
 
 def start_pitch_key(initial_wind: float, turbine, surface) -> str:
@@ -202,12 +203,14 @@ def start_pitch(initial_wind: float, turbine, surface, *, cache_dir=None) -> flo
         from wtftc._store import read_record, write_record
 
         key = start_pitch_key(initial_wind, turbine, surface)
+        if key in _START_PITCHES:  # once per process (as the PI tunings), then from the stored record
+            return _START_PITCHES[key]
         path = Path(cache_dir) / f"start-pitch-{key}.json"
         v = read_record(path, key, _START_FORMAT)
-        if isinstance(v, float):
-            return v
-        v = start_pitch(initial_wind, turbine, surface)
-        write_record(path, key, _START_FORMAT, v)
+        if not isinstance(v, float):
+            v = start_pitch(initial_wind, turbine, surface)
+            write_record(path, key, _START_FORMAT, v)
+        _START_PITCHES[key] = v
         return v
     from wtftc.turbine.operating_point import operating_point
 
