@@ -1,4 +1,4 @@
-"""AFTC synthesis wall time (target <= 15 s), compile vs solve, problem size; verification time.
+"""AFTC synthesis wall time (target <= 5 s), compile vs solve, problem size; verification time.
 
 Builds the model from ``configs/controllers/aftc.yaml`` and solves Theorem 2
 once with the configured solver (no conditioning re-solve, no verification),
@@ -13,6 +13,13 @@ N x N relaxation matrices (``reduce=False``) and the H-infinity bisection from
 scratch (``bench/_verify_reference.py``). One more row times the batched
 ``sweep_peak`` against the frequency-by-frequency loop it replaced (the
 issue's 5.2 s) on the same 225 closed loops.
+
+``floor_rows`` (issue 17): Clarabel's time per iteration on the AFTC's gamma
+solve, and on the same problem with the pole disk, against the dense linear
+algebra one interior-point iteration of that formulation needs
+(:func:`schur_floor_flops` at numpy's matrix-product rate measured in the same
+run, :func:`gemm_rate`): the bound on what another solver of the same problem
+could reach.
 """
 
 from __future__ import annotations
@@ -59,7 +66,81 @@ def run() -> list[dict]:
                      f"{info.n_scalar_variables} scalar vars; {built.n_lmi} LMIs of sizes {sizes}; "
                      f"disk {'in' if built.pole_region else 'not in'} this solve; target <= 5 s (issue 17)"),
         })
-    return rows + aftc_rows(cfg, tb, surf) + pftc_rows() + verify_rows()
+    return rows + floor_rows(cfg, tb, surf) + aftc_rows(cfg, tb, surf) + pftc_rows() + verify_rows()
+
+
+def schur_floor_flops(problem) -> tuple[int, list[tuple[int, int]], float]:
+    """(variables m, [(LMI size n_j, variables it touches m_j)], flops) of one interior-point iteration's
+    Schur complement for ``problem`` as Clarabel receives it (cvxpy's problem data).
+
+    Forming the Schur complement of a PSD block, tr(A_k W A_l W) for every pair of the m_j variables it
+    touches, costs about 2*(m_j*n_j^3 + m_j^2*n_j^2) flops (the products W*A_k*W, then the traces), and
+    factorising it m^3/3: the dense linear algebra no primal-dual method on this formulation avoids.
+    """
+    import cvxpy as cp
+    import numpy as np
+
+    data, _, _ = problem.get_problem_data(cp.CLARABEL)
+    A = data["A"].tocsr()
+    dims = data["dims"]
+    row = dims.zero + dims.nonneg + sum(dims.soc) + 3 * dims.exp
+    blocks, flops = [], 0.0
+    for nj in dims.psd:
+        d = nj * (nj + 1) // 2
+        mj = int(np.unique(A[row:row + d].indices).size)
+        row += d
+        blocks.append((int(nj), mj))
+        flops += 2.0 * (mj * nj**3 + mj**2 * nj**2)
+    m = A.shape[1]
+    return m, blocks, flops + m**3 / 3.0
+
+
+def gemm_rate(n: int = 2000, reps: int = 3) -> float:
+    """numpy's dense matrix-product rate on this machine now [flop/s] (best of ``reps``)."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    a, b = rng.random((n, n)), rng.random((n, n))
+    a @ b
+    best = float("inf")
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        a @ b
+        best = min(best, time.perf_counter() - t0)
+    return 2.0 * n**3 / best
+
+
+def floor_rows(cfg, tb, surf) -> list[dict]:
+    """Clarabel's time per iteration against the dense floor of one iteration (:func:`schur_floor_flops`
+    at :func:`gemm_rate`), for the AFTC's gamma solve and for the same problem with the pole disk (the
+    conditioning re-solve's LMIs): how far a faster solver on this formulation could go (issue 17)."""
+    from collections import Counter
+
+    from wtftc.lpv.design import model_from_config
+    from wtftc.lpv.synthesis import build_problem, solve_problem
+
+    model = model_from_config(cfg, tb, surf)
+    st = cfg.solver.model_copy(update={"name": "clarabel", "conditioning_resolve": False})
+    rows = []
+    for disk in (False, True):
+        built = build_problem(model.plant, cfg.lyapunov, st, pole_region=disk)
+        m, blocks, flops = schur_floor_flops(built.problem)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            info = solve_problem(built, st)
+        rate = gemm_rate()
+        per_iter = info.solve_time / max(info.iterations, 1)
+        floor = flops / rate
+        sizes = ", ".join(f"{c} x {n}x{n} ({mj} vars)" for (n, mj), c in sorted(Counter(blocks).items(), reverse=True))
+        rows.append({
+            "what": f"AFTC gamma solve{' with the pole disk' if disk else ''}: Clarabel per iteration vs the floor",
+            "n": 1, "median_s": per_iter, "ratio": per_iter / floor,
+            "note": (f"status {info.status}, {info.iterations} iterations, solver {info.solve_time:.2f} s; floor "
+                     f"{floor:.3f} s per iteration ({flops:.3g} flop at numpy's {rate / 1e9:.0f} GFLOP/s), "
+                     f"x {info.iterations} = {floor * info.iterations:.2f} s; {m} variables; PSD blocks {sizes}; "
+                     "ratio = Clarabel / floor"),
+        })
+    return rows
 
 
 def aftc_rows(cfg, tb, surf) -> list[dict]:

@@ -48,3 +48,21 @@ def test_sweep_bracket_gives_the_same_certified_bounds(seed):
     assert max(lo, ref_lo) <= min(hi, ref_hi) * (1 + 1e-9)  # the two brackets overlap
     assert not _has_imag_eig(*balance(A, B, C), D, hi)
     assert hinf_norm(A, B, C, D, lower=0.5 * sw)[1] == pytest.approx(ref_hi, rel=2e-6)  # a poor bound: fallback
+
+
+def test_the_benchs_schur_floor_counts_each_lmis_variables():
+    """bench_synthesis.schur_floor_flops reads Clarabel's problem data: one 3 x 3 LMI in the 3 entries of a
+    symmetric 2 x 2 matrix and a scalar, one 2 x 2 LMI in the scalar only; 2*(m_j*n^3 + m_j^2*n^2) each,
+    plus m^3/3 for the factorisation."""
+    import cvxpy as cp
+
+    from bench.bench_synthesis import schur_floor_flops
+
+    S = cp.Variable((2, 2), symmetric=True)
+    t = cp.Variable()
+    big = cp.bmat([[S, np.zeros((2, 1))], [np.zeros((1, 2)), cp.reshape(t, (1, 1), order="F")]])
+    small = t * np.eye(2) + np.array([[0.0, 1.0], [1.0, 0.0]])
+    prob = cp.Problem(cp.Minimize(t + cp.trace(S)), [big >> 0, small >> 0])
+    m, blocks, flops = schur_floor_flops(prob)
+    assert m == 4 and sorted(blocks) == [(2, 1), (3, 4)]
+    assert flops == 2.0 * (4 * 27 + 16 * 9) + 2.0 * (1 * 8 + 1 * 4) + 4**3 / 3.0
