@@ -193,9 +193,10 @@ def _verify_split(path: Path, *, reference: bool) -> dict:
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        tstar, status = fn(ctrl, g_t, str(ctrl.attrs["solver"]), json.loads(ctrl.attrs.get("solver_options", "{}")))
+        ts = fn(ctrl, g_t, str(ctrl.attrs["solver"]), json.loads(ctrl.attrs.get("solver_options", "{}")))
     t_tight = time.perf_counter() - t0
-    return {"grid": t_grid, "tightness": t_tight, "total": t_grid + t_tight, "tstar": tstar, "status": status,
+    return {"grid": t_grid, "tightness": t_tight, "total": t_grid + t_tight, "tstar": ts.t, "bound": ts.bound,
+            "status": ts.status,
             "passed": rep["passed"], "hinf": max(r["hinf"] for r in rep["points"])}
 
 
@@ -212,7 +213,8 @@ def verify_rows(path: Path = AFTC_FILE) -> list[dict]:
             "what": f"verify aftc {part}" + (" (15 x 15 grid + tightness)" if part == "total" else ""),
             "n": 1, "median_s": new[part], "ratio": ref[part] / new[part],
             "note": f"reference {ref[part]:.2f} s" + (
-                f"; t* {new['tstar']:.3g} ({new['status']}) vs full relaxation {ref['tstar']:.3g} ({ref['status']})"
+                f"; t {new['tstar']:.3g}, dual bound {new['bound']:.3g} ({new['status']}) vs full relaxation "
+                f"{ref['tstar']:.3g}, {ref['bound']:.3g} ({ref['status']})"
                 if part == "tightness" else
                 f"; max hinf {new['hinf']:.7g} vs {ref['hinf']:.7g}, passed {new['passed']}/{ref['passed']}"
                 if part == "grid" else "; reference: previous hinf_norm and full N x N relaxations"),

@@ -118,10 +118,11 @@ def test_reduced_tightness_equals_the_full_relaxation(pftc_file):
     path, res = pftc_file
     ctrl = load_controller(path)
     g = float(ctrl.attrs["gamma_opt"]) * (1 - 1e-3)
-    t_red, st_red = V._tightness(ctrl, g, "clarabel", {})
-    t_full, st_full = V._tightness(ctrl, g, "clarabel", {}, reduce=False)
+    t_red, b_red, st_red = V._tightness(ctrl, g, "clarabel", {})
+    t_full, b_full, st_full = V._tightness(ctrl, g, "clarabel", {}, reduce=False)
     assert st_red.startswith("optimal") and st_full.startswith("optimal")
     assert t_red == pytest.approx(t_full, rel=1e-4, abs=1e-7)
+    assert b_red == pytest.approx(b_full, rel=1e-4, abs=1e-7)  # the dual bounds on t* too
 
 
 def test_relaxation_support_of_the_theta_squared_coefficient():
@@ -216,3 +217,36 @@ def test_checksum_memo_still_catches_a_file_changed_after_a_check(pftc_file, tmp
         f[names[0]][...] = f[names[0]][()] + 1.0
     with pytest.raises(CacheError, match="checksum"):
         check_file(f2)
+
+
+def test_the_dual_bound_bounds_the_optimum_from_above():
+    """solve_with_dual_bound: Clarabel's dual objective in the problem's terms, the objective's constant
+    included; max t s.t. diag(1 - t, 2 - t) >= 0 has t* = 1, so max t + 3 has 4."""
+    import cvxpy as cp
+
+    from wtftc.lpv.verify import solve_with_dual_bound
+
+    for const in (0.0, 3.0):
+        t = cp.Variable()
+        prob = cp.Problem(cp.Maximize(t + const), [cp.bmat([[1 - t, 0], [0, 2 - t]]) >> 0])
+        bound = solve_with_dual_bound(prob, "clarabel", {})
+        assert prob.status == "optimal"
+        assert bound == pytest.approx(1.0 + const, abs=1e-6)
+        assert bound >= prob.value - 1e-8  # at or above the primal value (weak duality)
+    t = cp.Variable()
+    prob = cp.Problem(cp.Maximize(t), [cp.bmat([[1 - t, 0], [0, 2 - t]]) >> 0])
+    assert np.isnan(solve_with_dual_bound(prob, "cvxopt", {}))  # no bound from that solver
+
+
+def test_tightness_checks_the_dual_bound_not_the_primal_t(pftc_file, monkeypatch):
+    """A re-solve that stopped at a primal t below m but whose dual bound is above m proves nothing:
+    the check fails, on the bound."""
+    import wtftc.lpv.verify as V
+
+    path, _ = pftc_file
+    monkeypatch.setattr(V, "_tightness", lambda *a, **k: V.TightnessSolve(-1.0, 0.5, "optimal_inaccurate"))
+    c = _check(verify_file(path, n_grid=2, tightness=True), "tightness")
+    assert not c["passed"] and c["value"] == 0.5 and "dual bound" in c["detail"]
+    monkeypatch.setattr(V, "_tightness", lambda *a, **k: V.TightnessSolve(-1.0, -0.5, "optimal"))
+    c = _check(verify_file(path, n_grid=2, tightness=True), "tightness")
+    assert c["passed"] and c["value"] == -0.5

@@ -41,6 +41,11 @@ these hold):
    t subject to the vertex LMIs <= -t*I (with the same multi-convexity relaxation,
    the theta_i^2 coefficient written out block by block as in (19c),
    :func:`lmi_19c`), (19b) >= t*I and the norm bound; infeasible means t* < m.
+   The value checked is the solver's *dual* objective, an upper bound on t* by weak
+   duality (:class:`TightnessSolve`), not the t of its primal point, which only bounds
+   t* from below: a solve that stops early (``optimal_inaccurate``) at a primal t
+   below m proves nothing about t*. Clarabel reports it; with a solver that does not,
+   the primal t is checked and the detail says so.
    Each relaxation matrix lives on the rows where its coefficient can be non-zero
    (:func:`relaxation_support`, :func:`_relax`: the same optimum as the full N x N
    matrices, which ``_tightness(..., reduce=False)`` keeps as the reference).
@@ -82,6 +87,7 @@ import json
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -94,6 +100,8 @@ __all__ = [
     "lmi_19b",
     "lmi_19c",
     "lmi_tolerances",
+    "solve_with_dual_bound",
+    "TightnessSolve",
     "verify_file",
     "format_report",
     "COND_LIMIT",
@@ -526,7 +534,37 @@ def _relax(cp, G, mode: str, G_probes: list, cons: list):
     return E @ M @ E.T
 
 
-def _tightness(ctrl, gamma: float, solver: str, options: dict, *, reduce: bool = True) -> tuple[float, str]:
+class TightnessSolve(NamedTuple):
+    """The tightness re-solve's outcome: max t with the LMIs at margin t."""
+
+    t: float  #: the t of the solver's primal point [-] (a lower bound on t* where that point is feasible)
+    bound: float  #: the dual objective [-]: an upper bound on t* (weak duality); NaN if the solver gives none
+    status: str  #: the cvxpy status, or ``"solver_error"``
+
+
+def solve_with_dual_bound(prob, solver: str, options: dict) -> float:
+    """Solve ``prob`` (cvxpy, a maximisation) and return the solver's dual objective in the problem's
+    terms: an upper bound on its optimum [same unit as the objective]; NaN when the solver has none.
+
+    Clarabel solves min q'x; cvxpy hands it the negated objective, so the bound is
+    ``-obj_val_dual`` plus the objective's constant (recovered as ``prob.value + obj_val``).
+    Raises ``cp.error.SolverError`` as :meth:`cvxpy.Problem.solve` does.
+    """
+    import cvxpy as cp
+
+    if solver != "clarabel":
+        prob.solve(solver=cp.CVXOPT, **options)
+        return float("nan")
+    data, chain, inv = prob.get_problem_data(cp.CLARABEL, solver_opts=options)
+    raw = chain.solve_via_data(prob, data, False, False, options)
+    prob.unpack_results(raw, chain, inv)
+    if prob.value is None or not np.isfinite(prob.value) or raw.obj_val_dual is None:
+        return float("nan")
+    offset = float(prob.value) + float(raw.obj_val)  # prob.value = -obj_val + offset
+    return -float(raw.obj_val_dual) + offset
+
+
+def _tightness(ctrl, gamma: float, solver: str, options: dict, *, reduce: bool = True) -> TightnessSolve:
     """max t with the LMIs at margin t for a fixed gamma (own formulation, the :func:`lmi_19a` builder).
 
     ``reduce`` (default): each multi-convexity relaxation matrix lives on the rows where its
@@ -632,14 +670,11 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict, *, reduce: bool =
     opts = dict(options)
     if solver == "clarabel":
         opts.setdefault("equilibrate_enable", False)
-        s = cp.CLARABEL
-    else:
-        s = cp.CVXOPT
     try:
-        prob.solve(solver=s, **opts)
+        bound = solve_with_dual_bound(prob, solver, opts)
     except cp.error.SolverError:
-        return float("nan"), "solver_error"
-    return (float(t.value) if t.value is not None else float("nan")), str(prob.status)
+        return TightnessSolve(float("nan"), float("nan"), "solver_error")
+    return TightnessSolve(float(t.value) if t.value is not None else float("nan"), bound, str(prob.status))
 
 
 # --------------------------------------------------------------------------- run-time sampling
@@ -846,16 +881,21 @@ def verify_file(
             progress("tightness", 0, 1)
         g_t = gamma_opt * (1 - 1e-3)
         used = solver or str(ctrl.attrs["solver"])
-        tstar, st = _tightness(ctrl, g_t, used, json.loads(ctrl.attrs.get("solver_options", "{}")))
-        if st == "solver_error" and used != "clarabel":  # CVXOPT fails on this max-margin form
+        ts = _tightness(ctrl, g_t, used, json.loads(ctrl.attrs.get("solver_options", "{}")))
+        if ts.status == "solver_error" and used != "clarabel":  # CVXOPT fails on this max-margin form
             used = "clarabel"
-            tstar, st = _tightness(ctrl, g_t, used, {})
+            ts = _tightness(ctrl, g_t, used, {})
         if progress is not None:
             progress("tightness", 1, 1)
+        dual = bool(np.isfinite(ts.bound))
+        value = ts.bound if dual else ts.t  # the upper bound on t* where the solver gives one
+        what = (f"the dual bound on t* (primal t {ts.t:.4g})" if dual else
+                "the primal t (this solver gives no dual bound: a lower bound on t* only)")
         checks.append({"check": "tightness", "kind": "certificate",
-                       "passed": bool(np.isfinite(tstar) and tstar < margin), "value": tstar,
+                       "passed": bool(np.isfinite(value) and value < margin), "value": value,
                        "limit": f"t* < m = {margin:.3g}",
-                       "detail": f"max LMI margin at gamma_opt*(1-1e-3) = {g_t:.6g} ({used}: {st}; own formulation)"})
+                       "detail": f"max LMI margin at gamma_opt*(1-1e-3) = {g_t:.6g}: {what} ({used}: {ts.status}; "
+                                 "own formulation)"})
     zneg_txt = (f"{worst['zneg']} of {len(rows)} grid points have a pole on the negative real axis "
                 f"(most negative z = {worst['zneg_min']:.6g}{where('zneg_min')})" if worst["zneg"] else
                 "no pole on the negative real axis")
