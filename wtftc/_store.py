@@ -24,7 +24,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["code_digest", "content_key", "deferred_writes", "read_record", "write_json", "write_record"]
+__all__ = ["code_digest", "content_key", "deferred_writes", "read_record", "turbine_surface_key", "write_json",
+           "write_record"]
 
 _PENDING: list[tuple[Path, Any]] | None = None  # writes held by deferred_writes
 
@@ -47,6 +48,18 @@ def content_key(*parts: str, data: bytes = b"") -> str:
         h.update(b"\0")
     h.update(data)
     return h.hexdigest()[:24]
+
+
+def turbine_surface_key(fmt: int, sources: tuple[str, ...], turbine: Any, surface: Any, *extra: str) -> str:
+    """Content address [hex] of a result that depends on a turbine, its Cp surface and the package files
+    ``sources`` (:func:`code_digest`): the format, ``extra`` (e.g. a wind speed's repr), the turbine's JSON,
+    the surface's ranges and its packed data. The key of the torque law's optimal gain, the rated wind and
+    the reference PI's starting pitch."""
+    import numpy as np
+
+    return content_key(f"format {fmt}", *extra, turbine.model_dump_json(),
+                       repr((surface.lambda_range, surface.beta_range)), code_digest(sources),
+                       data=np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
 
 
 def read_record(path: Path, key: str, fmt: int) -> Any | None:

@@ -83,11 +83,9 @@ _RATED_FORMAT = 1
 
 def rated_wind_key(turbine: Turbine, surface) -> str:
     """Content address [hex] of :func:`rated_wind`'s result: turbine, surface data and code."""
-    from wtftc._store import code_digest, content_key
+    from wtftc._store import turbine_surface_key
 
-    return content_key(f"format {_RATED_FORMAT}", turbine.model_dump_json(),
-                       repr((surface.lambda_range, surface.beta_range)), code_digest(RATED_SOURCES),
-                       data=np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
+    return turbine_surface_key(_RATED_FORMAT, RATED_SOURCES, turbine, surface)
 
 
 @dataclass(frozen=True)

@@ -182,11 +182,9 @@ _START_PITCHES: dict[str, float] = {}  # by start_pitch_key: held per process on
 
 def start_pitch_key(initial_wind: float, turbine, surface) -> str:
     """Content address [hex] of :func:`start_pitch`'s result: the wind, turbine, surface data and code."""
-    from wtftc._store import code_digest, content_key
+    from wtftc._store import turbine_surface_key
 
-    return content_key(f"format {_START_FORMAT}", repr(float(initial_wind)), turbine.model_dump_json(),
-                       repr((surface.lambda_range, surface.beta_range)), code_digest(START_PITCH_SOURCES),
-                       data=np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
+    return turbine_surface_key(_START_FORMAT, START_PITCH_SOURCES, turbine, surface, repr(float(initial_wind)))
 
 
 def start_pitch(initial_wind: float, turbine, surface, *, cache_dir=None) -> float:

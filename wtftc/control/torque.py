@@ -107,11 +107,9 @@ _GAIN_FORMAT = 1
 
 def gain_key(turbine: Turbine, surface) -> str:
     """Content address [hex] of :func:`optimal_gain`'s result: turbine, surface data and code."""
-    from wtftc._store import code_digest, content_key
+    from wtftc._store import turbine_surface_key
 
-    return content_key(f"format {_GAIN_FORMAT}", turbine.model_dump_json(),
-                       repr((surface.lambda_range, surface.beta_range)), code_digest(GAIN_SOURCES),
-                       data=np.ascontiguousarray(surface.packed, dtype=np.float64).tobytes())
+    return turbine_surface_key(_GAIN_FORMAT, GAIN_SOURCES, turbine, surface)
 
 
 def stored_optimal_gain(turbine: Turbine, surface, cache_dir: Path) -> tuple[float, float, float]:
