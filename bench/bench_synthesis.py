@@ -54,8 +54,11 @@ def run() -> list[dict]:
     surf = load_surface(tb.aerodynamics)
     rows = []
     base = None
+    clarabel_solve = None  # the gamma solve of the row below, when it ran Clarabel (floor_rows reuses it)
     for solver in (cfg.solver.name, "cvxopt" if cfg.solver.name != "cvxopt" else "clarabel"):
         t_model, t_build, info, built = _one(cfg, tb, surf, solver)
+        if solver == "clarabel":
+            clarabel_solve = (built, info)
         total = t_model + t_build + info.wall_time
         base = base or total
         sizes = sorted(set(built.lmi_sizes))
@@ -66,7 +69,7 @@ def run() -> list[dict]:
                      f"{info.n_scalar_variables} scalar vars; {built.n_lmi} LMIs of sizes {sizes}; "
                      f"disk {'in' if built.pole_region else 'not in'} this solve; target <= 5 s (issue 17)"),
         })
-    return rows + floor_rows(cfg, tb, surf) + aftc_rows(cfg, tb, surf) + pftc_rows() + verify_rows()
+    return rows + floor_rows(cfg, tb, surf, clarabel_solve) + aftc_rows(cfg, tb, surf) + pftc_rows() + verify_rows()
 
 
 def schur_floor_flops(problem) -> tuple[int, list[tuple[int, int]], float]:
@@ -83,7 +86,7 @@ def schur_floor_flops(problem) -> tuple[int, list[tuple[int, int]], float]:
     data, _, _ = problem.get_problem_data(cp.CLARABEL)
     A = data["A"].tocsr()
     dims = data["dims"]
-    row = dims.zero + dims.nonneg + sum(dims.soc) + 3 * dims.exp
+    row = dims.zero + dims.nonneg + sum(dims.soc)  # cvxpy's cone order: zero, nonneg, soc, psd, exp, pow
     blocks, flops = [], 0.0
     for nj in dims.psd:
         d = nj * (nj + 1) // 2
@@ -110,10 +113,13 @@ def gemm_rate(n: int = 2000, reps: int = 3) -> float:
     return 2.0 * n**3 / best
 
 
-def floor_rows(cfg, tb, surf) -> list[dict]:
+def floor_rows(cfg, tb, surf, gamma_solve=None) -> list[dict]:
     """Clarabel's time per iteration against the dense floor of one iteration (:func:`schur_floor_flops`
     at :func:`gemm_rate`), for the AFTC's gamma solve and for the same problem with the pole disk (the
-    conditioning re-solve's LMIs): how far a faster solver on this formulation could go (issue 17)."""
+    conditioning re-solve's LMIs): how far a faster solver on this formulation could go (issue 17).
+
+    ``gamma_solve``: (BuiltProblem, SolveInfo) of a Clarabel solve already made (:func:`run`'s first
+    row); it stands for the problem of the same ``pole_region`` instead of solving it again."""
     from collections import Counter
 
     from wtftc.lpv.design import model_from_config
@@ -123,11 +129,14 @@ def floor_rows(cfg, tb, surf) -> list[dict]:
     st = cfg.solver.model_copy(update={"name": "clarabel", "conditioning_resolve": False})
     rows = []
     for disk in (False, True):
-        built = build_problem(model.plant, cfg.lyapunov, st, pole_region=disk)
+        if gamma_solve is not None and gamma_solve[0].pole_region == disk:
+            built, info = gamma_solve
+        else:
+            built = build_problem(model.plant, cfg.lyapunov, st, pole_region=disk)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                info = solve_problem(built, st)
         m, blocks, flops = schur_floor_flops(built.problem)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            info = solve_problem(built, st)
         rate = gemm_rate()
         per_iter = info.solve_time / max(info.iterations, 1)
         floor = flops / rate
