@@ -47,3 +47,32 @@ def test_nested_deferred_writes_wait_for_the_outer_block(tmp_path):
         assert not p.exists()  # handed to the outer block
         raise ValueError
     assert not p.exists()
+
+
+def test_kept_returns_the_parsed_record_and_recomputes_anything_it_does_not_accept(tmp_path):
+    """_store.kept: a record ``parse`` accepts is returned without computing; a missing, foreign or
+    malformed one is computed, stored as ``encode`` writes it, and returned as computed."""
+    path = tmp_path / "r.json"
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return (1.5, 2.5)
+
+    def parse(v):
+        return float(v["a"]), float(v["b"])  # TypeError on a list
+
+    def encode(v):
+        return {"a": v[0], "b": v[1]}
+
+    assert _store.kept(path, "k", 1, compute, parse, encode) == (1.5, 2.5) and len(calls) == 1  # missing
+    assert _store.read_record(path, "k", 1) == {"a": 1.5, "b": 2.5}  # stored as encoded
+    assert _store.kept(path, "k", 1, compute, parse, encode) == (1.5, 2.5) and len(calls) == 1  # read back
+    _store.write_record(path, "k", 1, [1.0, 2.0])  # malformed: parse raises TypeError
+    assert _store.kept(path, "k", 1, compute, parse, encode) == (1.5, 2.5) and len(calls) == 2
+    _store.write_record(path, "other", 1, {"a": 7.0, "b": 8.0})  # foreign
+    assert _store.kept(path, "k", 1, compute, parse, encode) == (1.5, 2.5) and len(calls) == 3
+    assert _store.read_record(path, "k", 1) == {"a": 1.5, "b": 2.5}  # rewritten
+    assert _store.exact_float(0.25) == 0.25
+    with pytest.raises(TypeError):
+        _store.exact_float(1)  # an int is not a stored float

@@ -21,11 +21,12 @@ import hashlib
 import json
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["code_digest", "content_key", "deferred_writes", "read_record", "turbine_surface_key", "write_json",
-           "write_record"]
+__all__ = ["code_digest", "content_key", "deferred_writes", "exact_float", "kept", "read_record",
+           "turbine_surface_key", "write_json", "write_record"]
 
 _PENDING: list[tuple[Path, Any]] | None = None  # writes held by deferred_writes
 
@@ -71,6 +72,32 @@ def read_record(path: Path, key: str, fmt: int) -> Any | None:
     except (OSError, ValueError):
         pass
     return None
+
+
+def kept(path: Path, key: str, fmt: int, compute: Callable[[], Any], parse: Callable[[Any], Any],
+         encode: Callable[[Any], Any] = lambda v: v) -> Any:
+    """The value stored in ``path`` under ``key`` and ``fmt`` (:func:`read_record`), as ``parse`` reads it;
+    else ``compute()``, stored as ``encode`` writes it (:func:`write_record`) and returned as computed.
+
+    ``parse`` raises TypeError or ValueError on a value it does not accept: a missing, unreadable,
+    foreign or malformed record is recomputed and rewritten.
+    """
+    v = read_record(path, key, fmt)
+    if v is not None:
+        try:
+            return parse(v)
+        except (TypeError, ValueError):
+            pass
+    value = compute()
+    write_record(path, key, fmt, encode(value))
+    return value
+
+
+def exact_float(v: Any) -> float:
+    """``v`` if it is a float (as JSON reads one back, bit-identical), else TypeError (:func:`kept`'s ``parse``)."""
+    if not isinstance(v, float):
+        raise TypeError(f"not a float: {v!r}")
+    return v
 
 
 def write_record(path: Path, key: str, fmt: int, value: Any) -> None:

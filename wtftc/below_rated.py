@@ -44,16 +44,11 @@ def rated_wind(turbine: Turbine, surface, *, cache_dir: Path | None = None) -> f
     the stored float reads back bit-identical, so each ``wtftc table`` does not bisect again.
     """
     if cache_dir is not None:
-        from wtftc._store import read_record, write_record
+        from wtftc._store import exact_float, kept
 
         key = rated_wind_key(turbine, surface)
-        path = Path(cache_dir) / f"rated-wind-{key}.json"
-        v = read_record(path, key, _RATED_FORMAT)
-        if isinstance(v, float):
-            return v
-        v = rated_wind(turbine, surface)
-        write_record(path, key, _RATED_FORMAT, v)
-        return v
+        return kept(Path(cache_dir) / f"rated-wind-{key}.json", key, _RATED_FORMAT,
+                    lambda: rated_wind(turbine, surface), exact_float)
     from wtftc.turbine.operating_point import operating_point
 
     def full_load(v: float) -> bool:

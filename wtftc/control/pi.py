@@ -198,18 +198,13 @@ def start_pitch(initial_wind: float, turbine, surface, *, cache_dir=None) -> flo
     if cache_dir is not None:
         from pathlib import Path
 
-        from wtftc._store import read_record, write_record
+        from wtftc._store import exact_float, kept
 
         key = start_pitch_key(initial_wind, turbine, surface)
-        if key in _START_PITCHES:  # once per process (as the PI tunings), then from the stored record
-            return _START_PITCHES[key]
-        path = Path(cache_dir) / f"start-pitch-{key}.json"
-        v = read_record(path, key, _START_FORMAT)
-        if not isinstance(v, float):
-            v = start_pitch(initial_wind, turbine, surface)
-            write_record(path, key, _START_FORMAT, v)
-        _START_PITCHES[key] = v
-        return v
+        if key not in _START_PITCHES:  # once per process (as the PI tunings), then from the stored record
+            _START_PITCHES[key] = kept(Path(cache_dir) / f"start-pitch-{key}.json", key, _START_FORMAT,
+                                       lambda: start_pitch(initial_wind, turbine, surface), exact_float)
+        return _START_PITCHES[key]
     from wtftc.turbine.operating_point import operating_point
 
     try:

@@ -119,19 +119,15 @@ def stored_optimal_gain(turbine: Turbine, surface, cache_dir: Path) -> tuple[flo
     stored cases then needs no scipy.optimize (issue 17). A missing, unreadable or foreign
     record is recomputed and rewritten.
     """
-    from wtftc._store import read_record, write_record
+    from wtftc._store import kept
+
+    def three_floats(v) -> tuple[float, float, float]:
+        k, lam, cp = (float(x) for x in v)  # ValueError unless exactly three
+        return k, lam, cp
 
     key = gain_key(turbine, surface)
-    path = Path(cache_dir) / f"optimal-gain-{key}.json"
-    v = read_record(path, key, _GAIN_FORMAT)
-    try:
-        k, lam, cp = (float(x) for x in v)
-        return k, lam, cp
-    except (TypeError, ValueError):
-        pass
-    res = optimal_gain(turbine, surface)
-    write_record(path, key, _GAIN_FORMAT, list(res))
-    return res
+    return kept(Path(cache_dir) / f"optimal-gain-{key}.json", key, _GAIN_FORMAT,
+                lambda: optimal_gain(turbine, surface), three_floats, list)
 
 
 _GAINS: dict[str, tuple[float, float, float]] = {}

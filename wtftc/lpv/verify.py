@@ -546,7 +546,8 @@ def solve_with_dual_bound(prob, solver: str, options: dict) -> float:
     """Solve ``prob`` (cvxpy, a maximisation) and return the solver's dual objective in the problem's
     terms: an upper bound on its optimum [same unit as the objective]; NaN when the solver has none.
 
-    Clarabel solves min q'x; cvxpy hands it the negated objective, so the bound is
+    ``solver``: ``"clarabel"``, or any other name for CVXOPT (verify's second solver, as before),
+    which gives no bound. Clarabel solves min q'x; cvxpy hands it the negated objective, so the bound is
     ``-obj_val_dual`` plus the objective's constant (recovered as ``prob.value + obj_val``).
     Raises ``cp.error.SolverError`` as :meth:`cvxpy.Problem.solve` does.
     """

@@ -98,20 +98,18 @@ def stored_fault_estimator_params(pitch, sample_time: float, settings, pitch_std
     Packing solves 32 discrete Riccati equations (~0.2 s, and scipy.linalg's import); the stored
     floats read back bit-identical (issue 17). A missing, unreadable or foreign record is
     recomputed and rewritten."""
-    from wtftc._store import read_record, write_record
+    from wtftc._store import kept
+
+    def packed(v) -> np.ndarray:
+        arr = np.asarray(v, dtype=np.float64)
+        if arr.ndim != 1 or arr.size == 0:
+            raise ValueError(f"not a packed estimator: shape {arr.shape}")
+        return arr
 
     key = fault_estimator_key(pitch, sample_time, settings, pitch_std_deg)
-    path = Path(cache_dir) / f"fault-estimator-{key}.json"
-    v = read_record(path, key, _FE_FORMAT)
-    try:
-        arr = np.asarray(v, dtype=np.float64)
-        if arr.ndim == 1 and arr.size > 0:
-            return arr
-    except (TypeError, ValueError):
-        pass
-    arr = fault_estimator_params(pitch, sample_time, settings, pitch_std_deg=pitch_std_deg)
-    write_record(path, key, _FE_FORMAT, [float(x) for x in arr])
-    return arr
+    return kept(Path(cache_dir) / f"fault-estimator-{key}.json", key, _FE_FORMAT,
+                lambda: fault_estimator_params(pitch, sample_time, settings, pitch_std_deg=pitch_std_deg),
+                packed, lambda arr: [float(x) for x in arr])
 
 
 def _fault_estimator_params(pitch, sample_time: float, settings, pitch_std_deg, cache_dir: Path) -> np.ndarray:
@@ -144,6 +142,7 @@ def _file_identity(path: Path) -> tuple:
 def _ensured_controller(synth: Any, turbine: Turbine, root: Path):
     """(EnsureResult, LoadedController) of ``synth`` on ``turbine``: :func:`wtftc.cache.ensure_controller`
     and :func:`wtftc.lpv.controller.load_controller`, once per process while the files are unchanged."""
+    # the cache service and the file reader import the SDP stack (cvxpy): only an LPV run needs it
     from wtftc.cache import ensure_controller
     from wtftc.lpv.controller import load_controller
     from wtftc.lpv.verify import verify_file
@@ -176,7 +175,7 @@ def _build_lpv(cfg: Any, turbine: Turbine, scenario: Scenario, root: Path) -> Co
     ``diagnosis_error`` (if any) is applied to the scheduled theta_f.
     """
     synth = synthesis_config(cfg)
-    res, ctrl = _ensured_controller(synth, turbine, root)  # imported here: only an LPV run needs the cache service
+    res, ctrl = _ensured_controller(synth, turbine, root)
     rt = cfg.runtime
     active = cfg.fault_tolerance != "passive"
     if not active:  # PFTC: no fault information reaches the controller (issue 6)
