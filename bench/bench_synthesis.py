@@ -55,7 +55,7 @@ def run() -> list[dict]:
     rows = []
     base = None
     clarabel_solve = None  # the gamma solve of the row below, when it ran Clarabel (floor_rows reuses it)
-    for solver in (cfg.solver.name, "cvxopt" if cfg.solver.name != "cvxopt" else "clarabel"):
+    for solver in [cfg.solver.name] + [x for x in ("clarabel", "cvxopt") if x != cfg.solver.name]:
         t_model, t_build, info, built = _one(cfg, tb, surf, solver)
         if solver == "clarabel":
             clarabel_solve = (built, info)
@@ -69,7 +69,35 @@ def run() -> list[dict]:
                      f"{info.n_scalar_variables} scalar vars; {built.n_lmi} LMIs of sizes {sizes}; "
                      f"disk {'in' if built.pole_region else 'not in'} this solve; target <= 5 s (issue 17)"),
         })
-    return rows + floor_rows(cfg, tb, surf, clarabel_solve) + aftc_rows(cfg, tb, surf) + pftc_rows() + verify_rows()
+    return (rows + floor_rows(cfg, tb, surf, clarabel_solve) + aftc_rows(cfg, tb, surf) + synthesize_rows(cfg, tb)
+            + pftc_rows() + verify_rows())
+
+
+def synthesize_rows(cfg, tb) -> list[dict]:
+    """``wtftc synthesize --controller aftc --force`` as the CLI runs it (model, both solves, the HDF5 file and
+    ``verify_file`` with its tightness re-solve; :func:`wtftc.cache.ensure_controller` into a temporary root),
+    with the shipped solver and with Clarabel (the default before, the reference) in the same run."""
+    import tempfile
+
+    from wtftc.cache import ensure_controller
+    from wtftc.lpv.verify import verify_file
+
+    rows, times = [], {}
+    for solver in (cfg.solver.name, "clarabel"):
+        c = cfg.model_copy(update={"solver": cfg.solver.model_copy(update={"name": solver})})
+        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t0 = time.perf_counter()
+            res = ensure_controller(c, tb, root=Path(tmp), force=True, verify_fn=verify_file)
+            times[solver] = time.perf_counter() - t0
+        rows.append({
+            "what": f"synthesize aftc --force, verify included ({solver})", "n": 1, "median_s": times[solver],
+            "ratio": times[solver] / times[cfg.solver.name],
+            "note": (f"built {res.built}, verify all_passed {res.verification['all_passed']}; "
+                     + (f"target <= 12 s (issue 17): {'met' if times[solver] <= 12.0 else 'NOT met'}"
+                        if solver == cfg.solver.name else "reference: Clarabel (the default before), same run")),
+        })
+    return rows
 
 
 def schur_floor_flops(problem) -> tuple[int, list[tuple[int, int]], float]:
@@ -305,10 +333,13 @@ def pftc_rows() -> list[dict]:
                  f"target <= 60 s (issue 12): {'met' if t_new <= 60.0 else 'NOT met'}"),
     })
     t_gf3, d_gf3 = _pftc_design("pftc_gf3")
+    t_gc, d_gc = _pftc_design("pftc_gf3", {"name": "clarabel"})
     n_gf3 = len(json.loads(d_gf3.attrs["pftc"])["steps"])
+    n_gc = len(json.loads(d_gc.attrs["pftc"])["steps"])
     rows.append({
-        "what": "PFTC synthesis, pftc_gf3 (two-step, gamma_f = 3)", "n": 1, "median_s": t_gf3, "ratio": float("nan"),
-        "note": (f"gamma_n {d_gf3.result.gamma:.6g} in {n_gf3} solves; target <= 8 s (issue 17): "
+        "what": "PFTC synthesis, pftc_gf3 (two-step, gamma_f = 3)", "n": 1, "median_s": t_gf3, "ratio": t_gc / t_gf3,
+        "note": (f"gamma_n {d_gf3.result.gamma:.6g} in {n_gf3} solves; with Clarabel (reference, same run) "
+                 f"{t_gc:.1f} s, {n_gc} solves, gamma_n {d_gc.result.gamma:.6g}; target <= 8 s (issue 17): "
                  f"{'met' if t_gf3 <= 8.0 else 'NOT met'}"),
     })
     return rows

@@ -63,6 +63,7 @@ BAD_CASES = {
     "not_finite": (4, "drive_train.torsion_stiffness", "not a finite number"),
     "invalid_choice": (6, "runtime.discretization", "expected 'tustin' or 'zoh'"),
     "step_after_end": (8, "air_content.t_s", "after the end of the run"),
+    "ipm_unknown_option": (7, "solver.options", "'tol_fes' not an option of solver ipm; expected one of: max_iter"),
 }
 
 

@@ -353,8 +353,14 @@ def _fastest_pole(plant, res):
 def test_final_pole_region_runs_the_descent_without_the_disk(plant):
     """solver.pole_region_solves: final. Only the last conditioning solve imposes the disk, and the design
     it returns has every closed-loop pole inside it at every (theta, Delta) corner (r = 15 rad/s; without
-    any disk the fastest pole is at 325 rad/s)."""
-    st = SynthesisSettings(pole_radius_rad_s=15.0, pole_region_solves="final")
+    any disk the fastest pole is at 325 rad/s).
+
+    Clarabel, not the default ipm: which solve can take the disk depends on the step-1 point, and the
+    centring problem's optimum is not unique. ipm's centre (objective -0.5300239 against Clarabel's
+    -0.5300215) gives a fixed-X gamma of 2.7417 (Clarabel on ipm's problem data: 2.74173, the same), at
+    which the disk's conditioning solve fails for both solvers, so the procedure takes the fallback that
+    the next test pins; with Clarabel's centre the fixed-X gamma is 1.883 and the disk fits."""
+    st = SynthesisSettings(name="clarabel", pole_radius_rad_s=15.0, pole_region_solves="final")
     res = synthesize_pftc(plant, STRUCT, st, PassiveSettings(gamma_f=GAMMA_F))
     assert res.status == "optimal"
     flags = [s.info.pole_region for s in res.steps]

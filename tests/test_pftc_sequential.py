@@ -136,7 +136,7 @@ def test_a_numerical_failure_is_retried_and_labelled():
         return PFTCStep("fixed-Y", status, 1.0 if status == cp.OPTIMAL else float("nan"),
                         SolveInfo(status, s.name, 1, 0.0, 0.0, 0.0, 1), values={} if status == cp.OPTIMAL else None)
 
-    attempts = with_retries(run, SynthesisSettings(), retry=True)
+    attempts = with_retries(run, SynthesisSettings(name="clarabel"), retry=True)
     assert [a.kind for a in attempts] == ["fixed-Y", "fixed-Y (retry: cvxopt)"]
     assert calls[1][0] == "cvxopt"
     assert pick(attempts) is attempts[1]
@@ -145,9 +145,27 @@ def test_a_numerical_failure_is_retried_and_labelled():
 
 
 def test_retry_order_is_other_solver_then_rescaled():
-    (a, s1), (b, s2) = pftc.retry_settings(SynthesisSettings(options={"max_iter": 300}))
+    (a, s1), (b, s2) = pftc.retry_settings(SynthesisSettings(name="clarabel", options={"max_iter": 300}))
     assert (a, s1.name, s1.options) == ("cvxopt", "cvxopt", {})
     assert (b, s2.name) == ("rescaled", "clarabel") and s2.options == {"max_iter": 300, "equilibrate_enable": True}
+    (a, s1), (b, s2) = pftc.retry_settings(SynthesisSettings(name="ipm", options={"max_iter": 50}))
+    assert (a, s1.name, s1.options) == ("clarabel", "clarabel", {})
+    assert (b, s2.name) == ("rescaled", "clarabel") and s2.options == {"equilibrate_enable": True}
+
+
+def test_an_ipm_solve_clarabel_already_took_over_skips_the_clarabel_retry():
+    calls = []
+
+    def run(s):
+        calls.append(s.name)
+        first = len(calls) == 1  # ipm, handed to Clarabel by solve_problem, which failed too
+        status = cp.SOLVER_ERROR if first else cp.OPTIMAL
+        return PFTCStep("fixed-Y", status, float("nan") if first else 1.0,
+                        SolveInfo(status, "clarabel", 1, 0.0, 0.0, 0.0, 1), values=None if first else {})
+
+    attempts = with_retries(run, SynthesisSettings(name="ipm"), retry=True)
+    assert calls == ["ipm", "clarabel"] and [a.kind for a in attempts] == ["fixed-Y", "fixed-Y (retry: rescaled)"]
+    assert attempts[1].info is not None and pick(attempts) is attempts[1]
 
 
 def test_pick_prefers_a_certificate_over_an_inaccurate_solution():
@@ -170,7 +188,11 @@ def test_passive_method_and_iterations_must_agree(kw, needle):
 
 
 def test_robust_start_skips_the_reliable_two_step_and_still_certifies(plant):
-    res = synthesize_pftc(plant, STRUCT, TIGHT, PassiveSettings(
+    """Clarabel, not the default ipm: the robust start fixes X at the relaxation's optimum, which is not
+    unique. On this small plant Clarabel's X (relaxation 0.57028, optimal_inaccurate) gives a step 2 of
+    1.057 and the descent reaches 0.873 < gamma_f; ipm's (0.57017, optimal) gives 4.789, and three
+    descent steps end at 4.742 > gamma_f. The procedure, not the solver, is what this test is about."""
+    res = synthesize_pftc(plant, STRUCT, TIGHT.model_copy(update={"name": "clarabel"}), PassiveSettings(
         gamma_f=GAMMA_F, method="sequential", refine_iterations=3, refine_tol=1e-6, sequential_start="robust"))
     kinds = [s.kind.split(" (retry")[0] for s in res.steps]
     assert not {"relaxation", "fixed-X", "fixed-Y"} & set(kinds), kinds  # no reliable step 1 / step 2

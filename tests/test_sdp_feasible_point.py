@@ -40,8 +40,8 @@ def test_max_violation_is_the_worst_eigenvalue_excess():
     assert max_violation(prob) == 0.0 and lam < -1e-6
 
 
-def _info(status, feasible, viol):
-    return SolveInfo(status, "clarabel", 30, 1.0, 0.1, 1.1, 10, "", viol, feasible)
+def _info(status, feasible, viol, solver="clarabel"):
+    return SolveInfo(status, solver, 30, 1.0, 0.1, 1.1, 10, "", viol, feasible)
 
 
 def test_a_feasible_inaccurate_point_is_not_retried_an_infeasible_one_is():
@@ -53,7 +53,7 @@ def test_a_feasible_inaccurate_point_is_not_retried_an_infeasible_one_is():
                         _info(cp.OPTIMAL_INACCURATE, True, 0.1 * FEASIBLE_SHARE * 1e-6), values={})
 
     attempts = with_retries(run_ok, SynthesisSettings(), retry=True)
-    assert len(attempts) == 1 and calls == ["clarabel"] and pftc.decisive(attempts[0])
+    assert len(attempts) == 1 and calls == [SynthesisSettings().name] and pftc.decisive(attempts[0])
 
     calls.clear()
 
@@ -61,10 +61,11 @@ def test_a_feasible_inaccurate_point_is_not_retried_an_infeasible_one_is():
         calls.append(s.name)
         ok = len(calls) > 1
         st = cp.OPTIMAL if ok else cp.OPTIMAL_INACCURATE
-        return PFTCStep("sequential", st, 0.9, _info(st, ok, 0.0 if ok else 1e-3), values={})
+        return PFTCStep("sequential", st, 0.9, _info(st, ok, 0.0 if ok else 1e-3, s.name), values={})
 
     attempts = with_retries(run_bad, SynthesisSettings(), retry=True)
-    assert [a.kind for a in attempts] == ["sequential", "sequential (retry: cvxopt)"]
+    other = pftc.retry_settings(SynthesisSettings())[0][0]  # the default solver's first retry
+    assert [a.kind for a in attempts] == ["sequential", f"sequential (retry: {other})"]
     assert not pftc.decisive(attempts[0]) and pick(attempts) is attempts[1]
 
 
@@ -81,13 +82,27 @@ def test_solve_problem_marks_feasibility_against_half_the_margin():
 def test_clarabel_defaults_and_override():
     from wtftc.lpv.synthesis import CONDITIONING_GAP_TOL, GAMMA_GAP_TOL
 
-    _, opts = _solver_args(SynthesisSettings())
+    clarabel = SynthesisSettings(name="clarabel")
+    _, opts = _solver_args(clarabel)
     assert opts["chordal_decomposition_enable"] is False and opts["equilibrate_enable"] is False
     assert opts["tol_gap_abs"] == opts["tol_gap_rel"] == GAMMA_GAP_TOL and "tol_feas" not in opts
-    _, opts = _solver_args(SynthesisSettings(), objective="conditioning")
+    _, opts = _solver_args(clarabel, objective="conditioning")
     assert opts["tol_gap_rel"] == CONDITIONING_GAP_TOL
-    _, opts = _solver_args(SynthesisSettings(options={"chordal_decomposition_enable": True}))
+    _, opts = _solver_args(SynthesisSettings(name="clarabel", options={"chordal_decomposition_enable": True}))
     assert opts["chordal_decomposition_enable"] is True
+
+
+def test_ipm_gets_the_same_gap_tolerances_and_only_its_own_options():
+    from wtftc.lpv.ipm import cvxpy_solver
+    from wtftc.lpv.settings import IPM_DEFAULTS
+    from wtftc.lpv.synthesis import CONDITIONING_GAP_TOL, GAMMA_GAP_TOL
+
+    solver, opts = _solver_args(SynthesisSettings())
+    assert solver is cvxpy_solver() and opts == {"tol_gap_abs": GAMMA_GAP_TOL, "tol_gap_rel": GAMMA_GAP_TOL}
+    _, opts = _solver_args(SynthesisSettings(), objective="conditioning")
+    assert opts["tol_gap_abs"] == opts["tol_gap_rel"] == CONDITIONING_GAP_TOL
+    _, opts = _solver_args(SynthesisSettings(options={"tol_gap_abs": 1e-9}))
+    assert opts["tol_gap_abs"] == 1e-9 and set(opts) <= set(IPM_DEFAULTS)
 
 
 def test_a_lower_bound_needs_optimal_even_from_a_feasible_point():

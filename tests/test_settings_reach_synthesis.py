@@ -237,7 +237,8 @@ class FakeSolver:
 
     def __call__(self, built, settings):
         solver, opts = lpv_synthesis._solver_args(settings)
-        self.log.append(problem_digest(built.problem) + solver + json.dumps(opts, sort_keys=True, default=str))
+        name = solver if isinstance(solver, str) else solver.name()  # ipm: a cvxpy solver instance
+        self.log.append(problem_digest(built.problem) + name + json.dumps(opts, sort_keys=True, default=str))
         for v in built.problem.variables():
             v.value = _fake_value(v, len(self.log))
         n = int(sum(v.size for v in built.problem.variables()))

@@ -58,8 +58,12 @@ def pftc_file(tmp_path_factory):
     cfg = load_cfg("pftc")
     model = model_from_config(cfg, tb, load_surface(tb.aerodynamics))
     plant = small_passive_plant()
-    res = synthesize_pftc(plant, LyapunovStructure(), SynthesisSettings(), PassiveSettings(gamma_f=GAMMA_F),
-                          delta_nominal=1.0)
+    # Clarabel, not the default ipm: this small plant's two-step design turns on the centred step-1 X.
+    # ipm's centre (objective -0.5502383 against Clarabel's -0.5502363) leaves a fixed-X step that neither
+    # solver finishes (ipm: no point feasible to half the margin; Clarabel: solver_error, rescaled:
+    # infeasible_inaccurate), so there would be no file to verify; with Clarabel's the step is optimal.
+    res = synthesize_pftc(plant, LyapunovStructure(), SynthesisSettings(name="clarabel"),
+                          PassiveSettings(gamma_f=GAMMA_F), delta_nominal=1.0)
     assert res.has_solution, res.status
     f_lo, f_hi = model.ranges[1]
     result = dataclasses.replace(res.final_result, gamma=res.gamma_n, gamma_opt=res.gamma_n)

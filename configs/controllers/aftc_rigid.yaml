@@ -22,7 +22,7 @@ model:                             # the design model (docs/lpv.md, "Design mode
   tower: rigid                     # the paper's model: no tower mode (our plant has one: 0.32 Hz, 1 % damping)
 lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works best
 solver:
-  name: clarabel
+  name: ipm
   options: {}
   norm_bound: 1.0e4
   pole_radius_rad_s: 150.0          # closed-loop poles in |s| < 150 rad/s: below half the 100 Hz Nyquist rate,

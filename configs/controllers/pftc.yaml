@@ -24,7 +24,7 @@ model:                             # the design model (docs/lpv.md, "Design mode
                                    # has and the paper's model lacks; rigid = the paper's model (aftc_rigid, pftc_rigid)
 lyapunov: {X: constant, Y: affine} # paper Sec. III: X constant, Y affine works best
 solver:
-  name: clarabel
+  name: ipm
   options: {}
   norm_bound: 1.0e4
   pole_radius_rad_s: 150.0          # closed-loop poles in |s| < 150 rad/s: below half the 100 Hz Nyquist rate,

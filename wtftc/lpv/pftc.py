@@ -591,8 +591,10 @@ def solve_sequential(
 
 
 def retry_settings(settings: SynthesisSettings) -> list[tuple[str, SynthesisSettings]]:
-    """The retries of a numerical failure, in order: the other solver with its defaults, then
-    Clarabel with its own equilibration (a diagonal rescaling of the problem data) on."""
+    """The retries of a numerical failure, in order: the other solver with its defaults (CVXOPT after
+    Clarabel, Clarabel after CVXOPT or ipm), then Clarabel with its own equilibration (a diagonal
+    rescaling of the problem data) on. :func:`with_retries` skips the Clarabel retry of an ipm solve
+    that ipm already handed to Clarabel."""
     other = "cvxopt" if settings.name == "clarabel" else "clarabel"
     own = dict(settings.options) if settings.name == "clarabel" else {}
     return [
@@ -617,6 +619,8 @@ def with_retries(run, settings: SynthesisSettings, retry: bool = True, *,
     if not retry or done_:
         return attempts
     for tag, s in retry_settings(settings):
+        if tag == "clarabel" and attempts[0].info is not None and attempts[0].info.solver == "clarabel":
+            continue  # wtftc's IPM already handed this solve to Clarabel (synthesis.solve_problem)
         st = run(s)
         st.kind = f"{st.kind} (retry: {tag})"
         attempts.append(st)
@@ -813,7 +817,7 @@ def synthesize_pftc(
         """The robust start's solve settings: the gap tolerance passive.start_gap_tol (options given win)."""
         if passive.start_gap_tol is None:
             return s
-        keys = ("tol_gap_abs", "tol_gap_rel") if s.name == "clarabel" else ("abstol", "reltol")
+        keys = ("tol_gap_abs", "tol_gap_rel") if s.name in ("clarabel", "ipm") else ("abstol", "reltol")
         return s.model_copy(update={"options": {**{k: passive.start_gap_tol for k in keys}, **s.options}})
     d_n, d_f = _nominal_fault_vertices(plant, delta_nominal)
     rule = _gamma_rule(d_n, d_f, passive)

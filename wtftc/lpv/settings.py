@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BeforeValidator, Field, model_validator
+from pydantic import BeforeValidator, Field, ValidationInfo, field_validator, model_validator
 
 from wtftc.params import Frozen
 
@@ -123,6 +123,23 @@ class LPVLyapunov(Frozen):
         return f"X {short[self.X]} / Y {short[self.Y]}"
 
 
+#: The options of wtftc's interior-point method (``solver.name: ipm``, :mod:`wtftc.lpv.ipm`) and
+#: their defaults: Clarabel's where Clarabel has the same option.
+IPM_DEFAULTS: dict[str, float | int] = {
+    "tol_feas": 1e-8,  # relative primal and dual residual [-]
+    "tol_gap_abs": 1e-8,  # absolute duality gap [objective unit]
+    "tol_gap_rel": 1e-8,  # relative duality gap [-]
+    "tol_infeas": 1e-8,  # primal infeasibility certificate: |A'z| <= tol_infeas*|b'z| [-]
+    "reduced_tol_feas": 1e-4,  # 'AlmostSolved' (optimal_inaccurate) [-]
+    "reduced_tol_gap_abs": 5e-5,
+    "reduced_tol_gap_rel": 5e-5,
+    "max_iter": 100,  # iterations [-]
+    "step_fraction": 0.99,  # of the step to the cone's boundary [-]
+    "refine_steps": 3,  # conjugate-gradient (or refinement) steps on each Newton solve [-]
+    "stall_iterations": 8,  # stop when neither the residuals nor the gap has halved in this many [-]
+}
+
+
 class LPVSolver(Frozen):
     """Numerical settings of the SDP (cvxpy), :mod:`wtftc.lpv.synthesis`.
 
@@ -132,7 +149,9 @@ class LPVSolver(Frozen):
     equilibration fails on this plant); ``options`` may override it.
     """
 
-    name: Literal["clarabel", "cvxopt"] = Field("clarabel", description="cvxpy solver")
+    name: Literal["ipm", "clarabel", "cvxopt"] = Field(
+        "ipm", description="SDP solver: 'ipm', wtftc's own interior-point method (wtftc.lpv.ipm; Clarabel "
+        "re-solves a solve it ends without a feasible point), or cvxpy's Clarabel or CVXOPT; docs/lpv.md, Solver")
     options: dict[str, Any] = Field(default_factory=dict, description="passed to the solver as keyword arguments")
     norm_bound: float = Field(1e6, gt=0, description="R in X <= R*I, Y <= R*I [-] (scaled); docs/design-notes.md section 4")
     margin: float = Field(
@@ -175,6 +194,17 @@ class LPVSolver(Frozen):
         "returned (the conditioning re-solve; the PFTC's last one), while the gamma-minimising solves run "
         "without it; needs conditioning_resolve (else it acts as 'all'); docs/lpv.md, Implementability",
     )
+
+
+    @field_validator("options")
+    @classmethod
+    def _check_ipm_options(cls, options: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+        if info.data.get("name") == "ipm":
+            unknown = sorted(set(options) - set(IPM_DEFAULTS))
+            if unknown:
+                raise ValueError(f"{', '.join(map(repr, unknown))} not an option of solver ipm; "
+                                 f"expected one of: {', '.join(sorted(IPM_DEFAULTS))}")
+        return options
 
 
 class LPVScaling(Frozen):

@@ -750,7 +750,7 @@ CONDITIONING_GAP_TOL = 1e-5
 GAMMA_GAP_TOL = 1e-6
 
 
-def _solver_args(settings: SynthesisSettings, objective: str = "gamma") -> tuple[str, dict]:
+def _solver_args(settings: SynthesisSettings, objective: str = "gamma") -> tuple[Any, dict]:
     opts = dict(settings.options)
     if settings.name == "clarabel":
         opts.setdefault("equilibrate_enable", False)
@@ -762,6 +762,13 @@ def _solver_args(settings: SynthesisSettings, objective: str = "gamma") -> tuple
         opts.setdefault("tol_gap_abs", gap)
         opts.setdefault("tol_gap_rel", gap)
         return cp.CLARABEL, opts
+    if settings.name == "ipm":
+        from wtftc.lpv.ipm import cvxpy_solver
+
+        gap = CONDITIONING_GAP_TOL if objective == "conditioning" else GAMMA_GAP_TOL
+        opts.setdefault("tol_gap_abs", gap)
+        opts.setdefault("tol_gap_rel", gap)
+        return cvxpy_solver(), opts
     if objective == "conditioning":
         opts.setdefault("abstol", CONDITIONING_GAP_TOL)
         opts.setdefault("reltol", CONDITIONING_GAP_TOL)
@@ -834,8 +841,21 @@ def solve_problem(built: BuiltProblem, settings: SynthesisSettings) -> SolveInfo
         except (ValueError, TypeError, np.linalg.LinAlgError):  # no values (a solver that returned none)
             viol = float("nan")
     feasible = bool(np.isfinite(viol) and viol <= FEASIBLE_SHARE * settings.margin)
-    return SolveInfo(status, settings.name, iters, solve_time, compile_time, wall, nvar, msg, viol, feasible,
+    info = SolveInfo(status, settings.name, iters, solve_time, compile_time, wall, nvar, msg, viol, feasible,
                      bool(getattr(built, "pole_region", False)))
+    last = getattr(solver, "last", None) if settings.name == "ipm" else None
+    if last is not None and last.message:
+        info.message = f"ipm: {last.message}"
+    if settings.name == "ipm" and status not in (cp.OPTIMAL, cp.INFEASIBLE) and not info.certified_point:
+        # wtftc's IPM has no homogeneous embedding: a solve that ends without a point feasible to half
+        # the margin is handed to Clarabel, and the returned info says so (docs/lpv.md, Solver)
+        why = f"{last.status}: {last.message}" if last is not None else msg
+        again = solve_problem(built, settings.model_copy(update={"name": "clarabel", "options": {}}))
+        again.message = (f"ipm ended '{status}' ({why}) after {iters} iterations in {wall:.1f} s; re-solved with "
+                         f"Clarabel{': ' + again.message if again.message else ''}")
+        again.wall_time += wall
+        return again
+    return info
 
 
 @dataclass

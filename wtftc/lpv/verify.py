@@ -91,6 +91,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from wtftc.lpv.settings import IPM_DEFAULTS
+
 __all__ = [
     "closed_loop",
     "loop_states",
@@ -112,7 +114,8 @@ COND_LIMIT = 1e6
 #: The solvers' documented default feasibility tolerances, used when ``solver_options`` sets
 #: none (Clarabel ``tol_feas``, CVXOPT ``feastol``); Clarabel's is read from the installed
 #: package when it is importable.
-_DEFAULT_TOL_FEAS = {"clarabel": ("tol_feas", 1e-8), "cvxopt": ("feastol", 1e-7)}
+_DEFAULT_TOL_FEAS = {"clarabel": ("tol_feas", 1e-8), "cvxopt": ("feastol", 1e-7),
+                     "ipm": ("tol_feas", IPM_DEFAULTS["tol_feas"])}
 
 #: First upper candidate of :func:`hinf_norm` above a sweep lower bound [-, relative].
 _SWEEP_BRACKET = 1e-4
@@ -546,17 +549,24 @@ def solve_with_dual_bound(prob, solver: str, options: dict) -> float:
     """Solve ``prob`` (cvxpy, a maximisation) and return the solver's dual objective in the problem's
     terms: an upper bound on its optimum [same unit as the objective]; NaN when the solver has none.
 
-    ``solver``: ``"clarabel"``, or any other name for CVXOPT (verify's second solver, as before),
-    which gives no bound. Clarabel solves min q'x; cvxpy hands it the negated objective, so the bound is
+    ``solver``: ``"clarabel"``, ``"ipm"`` (:mod:`wtftc.lpv.ipm`, the same data and result fields as
+    Clarabel), or any other name for CVXOPT (verify's second solver, as before), which gives no bound.
+    Clarabel solves min q'x; cvxpy hands it the negated objective, so the bound is
     ``-obj_val_dual`` plus the objective's constant (recovered as ``prob.value + obj_val``).
     Raises ``cp.error.SolverError`` as :meth:`cvxpy.Problem.solve` does.
     """
     import cvxpy as cp
 
-    if solver != "clarabel":
+    if solver not in ("clarabel", "ipm"):
         prob.solve(solver=cp.CVXOPT, **options)
         return float("nan")
-    data, chain, inv = prob.get_problem_data(cp.CLARABEL, solver_opts=options)
+    if solver == "ipm":
+        from wtftc.lpv.ipm import cvxpy_solver
+
+        chosen = cvxpy_solver()
+    else:
+        chosen = cp.CLARABEL
+    data, chain, inv = prob.get_problem_data(chosen, solver_opts=options)
     raw = chain.solve_via_data(prob, data, False, False, options)
     prob.unpack_results(raw, chain, inv)
     if prob.value is None or not np.isfinite(prob.value) or raw.obj_val_dual is None:
@@ -883,7 +893,11 @@ def verify_file(
         g_t = gamma_opt * (1 - 1e-3)
         used = solver or str(ctrl.attrs["solver"])
         ts = _tightness(ctrl, g_t, used, json.loads(ctrl.attrs.get("solver_options", "{}")))
-        if ts.status == "solver_error" and used != "clarabel":  # CVXOPT fails on this max-margin form
+        if ts.status == "solver_error" and used != "clarabel" or used == "ipm" and not np.isfinite(ts.bound):
+            # CVXOPT fails on this max-margin form; a solve wtftc's IPM ends without a dual point goes to
+            # Clarabel. The IPM's optimal_inaccurate bound is kept: on the shipped AFTC its primal point
+            # (t = -2.73e-4, every LMI met) lies above Clarabel's optimal_inaccurate "bound" -1.40e-3,
+            # which is therefore no bound at all (docs/lpv.md, Solver)
             used = "clarabel"
             ts = _tightness(ctrl, g_t, used, {})
         if progress is not None:
