@@ -119,14 +119,42 @@ def _schur_block(H, cols, indptr, rows, vals, M, I, J, sc):  # pragma: no cover 
             v = 0.5 * sc[q] * sc[p] * (M[a, c] * M[b, d] + M[a, d] * M[b, c])
             K[q, p] = v
             K[p, q] = v
-    T = np.zeros((mk, ns))  # row jj: (K G_k[:, jj])'
+    T = np.empty((mk, ns))  # row jj: (K G_k[:, jj])'; its first term assigned, not added to zeros
     for jj in range(mk):
-        for t in range(indptr[jj], indptr[jj + 1]):
+        t0 = indptr[jj]
+        t1 = indptr[jj + 1]
+        if t0 == t1:
+            T[jj, :] = 0.0
+            continue
+        p = rows[t0]
+        g = vals[t0]
+        for q in range(ns):
+            T[jj, q] = g * K[p, q]
+        for t in range(t0 + 1, t1):
             p = rows[t]
             g = vals[t]
             for q in range(ns):
                 T[jj, q] += g * K[p, q]
-    Tt = np.ascontiguousarray(T.T)
+    # T' in 32 x 32 tiles: a plain transposed copy of this m_k x n_svec array cost 8x the products above
+    Tt = np.empty((ns, mk))
+    for i0 in range(0, mk, 32):
+        i1 = min(i0 + 32, mk)
+        for j0 in range(0, ns, 32):
+            j1 = min(j0 + 32, ns)
+            for i in range(i0, i1):
+                for j in range(j0, j1):
+                    Tt[j, i] = T[i, j]
+    c0 = cols[0]
+    if cols[mk - 1] - c0 + 1 == mk:  # the columns are a range (an LMI of (19) touches every variable): no gather
+        for ii in range(mk):
+            row = H[c0 + ii, c0:c0 + mk]
+            for t in range(indptr[ii], indptr[ii + 1]):
+                p = rows[t]
+                g = vals[t]
+                trow = Tt[p]
+                for jj in range(ii, mk):
+                    row[jj] += g * trow[jj]
+        return
     for ii in range(mk):
         ci = cols[ii]
         for t in range(indptr[ii], indptr[ii + 1]):
@@ -406,7 +434,7 @@ def solve(c, A, b, nz: int, nl: int, psd: list[int], **options) -> IPMResult:
     b = np.asarray(b, float)
     pb = _Problem(A, nz, nl, psd)
     first = _solve_once(pb, A, b, c, o, additive=False)
-    if _rank(first) == 0:
+    if _rank(first) == 0 or not o["second_run"]:
         first.solve_time = time.perf_counter() - t0
         return first
     second = _solve_once(pb, A, b, c, o, additive=True)

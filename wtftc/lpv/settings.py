@@ -137,6 +137,7 @@ IPM_DEFAULTS: dict[str, float | int] = {
     "step_fraction": 0.99,  # of the step to the cone's boundary [-]
     "refine_steps": 3,  # conjugate-gradient (or refinement) steps on each Newton solve [-]
     "stall_iterations": 8,  # stop when neither the residuals nor the gap has halved in this many [-]
+    "second_run": True,  # run once more with s, z carried by their steps when the first run does not solve
 }
 
 

@@ -681,6 +681,8 @@ def _tightness(ctrl, gamma: float, solver: str, options: dict, *, reduce: bool =
     opts = dict(options)
     if solver == "clarabel":
         opts.setdefault("equilibrate_enable", False)
+    if solver == "ipm":  # the check reads the dual bound, which a point within the reduced tolerances has
+        opts.setdefault("second_run", False)
     try:
         bound = solve_with_dual_bound(prob, solver, opts)
     except cp.error.SolverError:
