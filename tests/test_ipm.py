@@ -18,16 +18,18 @@ from wtftc.lpv.settings import IPM_DEFAULTS, LPVSolver  # noqa: E402
 
 
 def _cone_min_eig(v, nz, nl, psd):
-    """Smallest eigenvalue over the nonnegative and PSD parts of a cone vector (the zero part skipped)."""
+    """Smallest eigenvalue over the nonnegative and PSD parts of a cone vector in cvxpy's format for
+    the solver (each PSD block the full n x n matrix, column-major; the zero part skipped)."""
     lo = np.inf
     off = nz
     if nl:
         lo = min(lo, float(v[off:off + nl].min()))
         off += nl
     for n in psd:
-        B = ipm._Block(n, 0)
-        lo = min(lo, float(np.linalg.eigvalsh(B.mat(v[off:off + B.ns]))[0]))
-        off += B.ns
+        S = v[off:off + n * n].reshape((n, n), order="F")
+        assert np.allclose(S, S.T, rtol=0, atol=1e-12 * max(1.0, np.abs(S).max()))
+        lo = min(lo, float(np.linalg.eigvalsh(S)[0]))
+        off += n * n
     return lo
 
 
@@ -86,9 +88,12 @@ def test_infeasible_lmis_end_with_a_certificate():
     assert prob.status == cp.INFEASIBLE
     res = ipm.cvxpy_solver().last
     assert res.status == "PrimalInfeasible"
-    # the certificate: b'z < 0 with A'z = 0 (z in K*)
+    # the certificate: b'z < 0 with A'z = 0 (z in K*), in the triangle format the solve ran in
     data, _, _ = prob.get_problem_data(ipm.cvxpy_solver())
-    A, b = sp.csr_matrix(data["A"]), data["b"]
+    dims = data["dims"]
+    T = ipm._svec_rows(dims.zero, dims.nonneg, list(dims.psd))
+    A, b = T @ sp.csr_matrix(data["A"]), T @ data["b"]
+    assert _cone_min_eig(T.T @ res.z, dims.zero, dims.nonneg, list(dims.psd)) >= 0
     assert b @ res.z < 0
     assert np.abs(A.T @ res.z).max() <= IPM_DEFAULTS["tol_infeas"] * abs(b @ res.z)
 
@@ -106,7 +111,7 @@ def test_schur_block_kernel_equals_the_dense_formula():
     M = R @ R.T + n * np.eye(n)
     H = np.zeros((m, m))
     ipm._schur_block(H, cols, Gc.indptr.astype(np.int64), Gc.indices.astype(np.int64), Gc.data,
-                     M, B.I.astype(np.int64), B.J.astype(np.int64), B.sc)
+                     M, B.I.astype(np.int64), B.J.astype(np.int64), B.sc, np.empty(ipm.work_len(B.ns, cols.size)))
     # K from its definition: K svec(U) = svec(M U M), column by column on the svec unit vectors
     K = np.column_stack([B.svec(M @ B.mat(e) @ M) for e in np.eye(B.ns)])
     ref = G.T.toarray() @ K @ G.toarray()
@@ -161,3 +166,51 @@ def test_exponential_cones_are_refused():
     prob = cp.Problem(cp.Maximize(cp.log(x)), [x <= 2])
     with pytest.raises(cp.error.SolverError):
         prob.solve(solver=ipm.cvxpy_solver())
+
+
+def test_the_full_matrix_rows_map_to_clarabels_triangle_bit_for_bit():
+    """ipm takes cvxpy's PSD rows (the full matrix) and maps them with _svec_rows; the result must be the
+    data cvxpy's own reduction to SvecPSD gives Clarabel, exactly (twin pinned)."""
+    rng = np.random.default_rng(2)
+    X = cp.Variable((4, 4), symmetric=True)
+    Y = cp.Variable((3, 3), symmetric=True)
+    w = cp.Variable()
+    F = rng.standard_normal((4, 4))
+    lmi = cp.bmat([[X @ F + F.T @ X, X[:, :3]], [X[:3, :], Y - w * np.eye(3)]])
+    prob = cp.Problem(cp.Minimize(w + cp.trace(Y)), [0.5 * (lmi + lmi.T) << 0, X >> np.eye(4), w >= -3, cp.trace(X) == 9])
+    mine, _, _ = prob.get_problem_data(ipm.cvxpy_solver(), solver_opts={})
+    theirs, _, _ = prob.get_problem_data(cp.CLARABEL, solver_opts={})
+    d = mine["dims"]
+    assert (d.zero, d.nonneg, list(d.psd)) == (theirs["dims"].zero, theirs["dims"].nonneg, list(theirs["dims"].psd))
+    T = ipm._svec_rows(d.zero, d.nonneg, list(d.psd))
+    assert abs(T @ sp.csr_matrix(mine["A"]) - sp.csr_matrix(theirs["A"])).max() == 0
+    assert np.array_equal(T @ mine["b"], theirs["b"]) and np.array_equal(mine["c"], theirs["c"])
+
+
+def test_every_lpv_module_the_synthesis_imports_is_in_the_controller_cache_key():
+    """A stored controller must be rebuilt when the code that made it changes: every ``wtftc.lpv`` module
+    that the synthesis entry points import (at module level or in a function, transitively) is one of
+    the cache key's sources. ipm.py was missing at first, and a changed solver reused old designs."""
+    import ast
+    from pathlib import Path
+
+    from wtftc.lpv.store import _SOURCES
+
+    pkg = Path(ipm.__file__).resolve().parents[1]
+    covered = set()
+    for s in _SOURCES:
+        p = pkg / s
+        covered |= {f.relative_to(pkg).as_posix() for f in (p.rglob("*.py") if p.is_dir() else [p])}
+    todo, seen = ["lpv/synthesis.py", "lpv/pftc.py", "lpv/design.py"], set()
+    while todo:
+        f = todo.pop()
+        if f in seen:
+            continue
+        seen.add(f)
+        for node in ast.walk(ast.parse((pkg / f).read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("wtftc.lpv."):
+                rel = node.module.removeprefix("wtftc.").replace(".", "/") + ".py"
+                if (pkg / rel).exists():
+                    todo.append(rel)
+    assert "lpv/ipm.py" in seen
+    assert not seen - covered, f"synthesis modules outside the cache key: {sorted(seen - covered)}"

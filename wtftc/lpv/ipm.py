@@ -101,7 +101,7 @@ class _Block:
 
 
 @njit(cache=True)
-def _schur_block(H, cols, indptr, rows, vals, M, I, J, sc):  # pragma: no cover - compiled
+def _schur_block(H, cols, indptr, rows, vals, M, I, J, sc, work):  # pragma: no cover - compiled
     """H[cols, cols] += G_k' K G_k on the upper triangle, K = svec(M (.) M): K svec(U) = svec(M U M).
 
     G_k is given by columns (CSC, restricted to the columns ``cols`` it touches, sorted).
@@ -109,7 +109,7 @@ def _schur_block(H, cols, indptr, rows, vals, M, I, J, sc):  # pragma: no cover 
     """
     ns = I.size
     mk = cols.size
-    K = np.empty((ns, ns))
+    K = work[:ns * ns].reshape((ns, ns))  # the work area (:func:`work_len`): no fresh pages per call
     for q in range(ns):
         a = I[q]
         b = J[q]
@@ -119,7 +119,7 @@ def _schur_block(H, cols, indptr, rows, vals, M, I, J, sc):  # pragma: no cover 
             v = 0.5 * sc[q] * sc[p] * (M[a, c] * M[b, d] + M[a, d] * M[b, c])
             K[q, p] = v
             K[p, q] = v
-    T = np.empty((mk, ns))  # row jj: (K G_k[:, jj])'; its first term assigned, not added to zeros
+    T = work[ns * ns:ns * ns + mk * ns].reshape((mk, ns))  # row jj: (K G_k[:, jj])'; first term assigned
     for jj in range(mk):
         t0 = indptr[jj]
         t1 = indptr[jj + 1]
@@ -136,7 +136,7 @@ def _schur_block(H, cols, indptr, rows, vals, M, I, J, sc):  # pragma: no cover 
             for q in range(ns):
                 T[jj, q] += g * K[p, q]
     # T' in 32 x 32 tiles: a plain transposed copy of this m_k x n_svec array cost 8x the products above
-    Tt = np.empty((ns, mk))
+    Tt = work[ns * ns + mk * ns:ns * ns + 2 * mk * ns].reshape((ns, mk))
     for i0 in range(0, mk, 32):
         i1 = min(i0 + 32, mk)
         for j0 in range(0, ns, 32):
@@ -162,6 +162,11 @@ def _schur_block(H, cols, indptr, rows, vals, M, I, J, sc):  # pragma: no cover 
             g = vals[t]
             for jj in range(ii, mk):
                 H[ci, cols[jj]] += g * Tt[p, jj]
+
+
+def work_len(ns: int, mk: int) -> int:
+    """Length of :func:`_schur_block`'s work area for a block of n_svec = ns touching mk variables."""
+    return ns * ns + 2 * mk * ns
 
 
 def _nt_scaling(S: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -234,6 +239,8 @@ class _Problem:
             Gc.sort_indices()
             self.parts.append((cols, Gc.indptr.astype(np.int64), Gc.indices.astype(np.int64), Gc.data.astype(float),
                                B.I.astype(np.int64), B.J.astype(np.int64)))
+        self.work = np.empty(max([work_len(B.ns, part[0].size) for B, part in zip(self.blocks, self.parts,
+                                                                             strict=True)], default=0))
         self.Gl = self.G[:nl].tocsr()
         self.GT = self.G.T.tocsr()
         self.AzT = self.Az.T.tocsr()
@@ -302,7 +309,7 @@ class _Scaling:
         if pb.nl:
             H += (pb.Gl.T @ sp.diags(1.0 / self.wl**2) @ pb.Gl).toarray()
         for ri, (cols, indptr, rows, vals, I, J), B in zip(self.ris, pb.parts, pb.blocks, strict=True):
-            _schur_block(H, cols, indptr, rows, vals, ri.T @ ri, I, J, B.sc)  # M = (r r')^-1
+            _schur_block(H, cols, indptr, rows, vals, ri.T @ ri, I, J, B.sc, pb.work)  # M = (r r')^-1
         return H
 
     def wtw_inv(self, u: np.ndarray) -> np.ndarray:
@@ -429,7 +436,9 @@ def solve(c, A, b, nz: int, nl: int, psd: list[int], **options) -> IPMResult:
         raise ValueError(f"unknown ipm option(s) {unknown}; allowed: {sorted(DEFAULTS)}")
     o = {**DEFAULTS, **options}
     t0 = time.perf_counter()
-    A = sp.csr_matrix(A)
+    A = sp.csr_matrix(A)  # a copy in canonical form: the sums of the sparse products in one order
+    A.eliminate_zeros()
+    A.sort_indices()
     c = np.asarray(c, float)
     b = np.asarray(b, float)
     pb = _Problem(A, nz, nl, psd)
@@ -582,27 +591,54 @@ def _solve_once(pb: _Problem, A, b, c, o: dict, *, additive: bool) -> IPMResult:
 _INSTANCE = None
 
 
+def _svec_rows(nz: int, nl: int, psd: list[int]) -> sp.csr_matrix:
+    """The map from cvxpy's rows for a ``PSD`` constraint (the n x n expression, column-major) to
+    Clarabel's scaled upper triangle, the zero and nonnegative rows passed through:
+    svec_p = sc_p (S_ij + S_ji) / 2. Its transpose maps an svec back to the full matrix, vec(mat(v))."""
+    rows, cols, vals = list(range(nz + nl)), list(range(nz + nl)), [1.0] * (nz + nl)
+    r = c = nz + nl
+    for n in psd:
+        B = _Block(int(n), 0)
+        for p in range(B.ns):
+            i, j = int(B.I[p]), int(B.J[p])
+            if i == j:
+                rows.append(r + p)
+                cols.append(c + i + j * n)
+                vals.append(1.0)
+            else:
+                rows += [r + p, r + p]
+                cols += [c + i + j * n, c + j + i * n]
+                vals += [B.sc[p] / 2, B.sc[p] / 2]
+        r += B.ns
+        c += n * n
+    return sp.csr_matrix((vals, (rows, cols)), shape=(r, c))
+
+
 def cvxpy_solver():
     """The cvxpy solver instance (a custom solver named ``WTFTC_IPM``) that runs :func:`solve`.
 
-    It takes cvxpy's Clarabel problem data (the cone order and PSD format of
-    :class:`cvxpy.reductions.solvers.conic_solvers.clarabel_conif.CLARABEL`) and returns an
-    :class:`IPMResult`, whose attribute names are those that interface's ``invert`` reads, so the
-    statuses map as Clarabel's do. The solve runs with BLAS on one thread (threadpoolctl): the
-    blocks are small, and on two cores OpenBLAS's threads took twice the time (measured on the
-    AFTC's pole-disk problem: 5.5 s against 2.75 s); one thread also makes the result independent
-    of the core count.
+    It declares cvxpy's ``PSD`` constraint, so cvxpy hands it each LMI as the full n x n matrix and
+    skips the reduction to ``SvecPSD`` that Clarabel needs: on the AFTC's gamma problem that
+    reduction was 40 % of cvxpy's compile time (1.96 against 1.08 s, and 1.77 against 1.35 s with
+    the disk), and :func:`_svec_rows` gives the same triangle data bit for bit. The solve runs in
+    Clarabel's format (``self.last``, an :class:`IPMResult`); cvxpy receives z and s as full matrices
+    again, and reads the result as Clarabel's (its ``invert``: the same attribute names and statuses).
+    BLAS runs on one thread (threadpoolctl): the blocks are small, and on two cores OpenBLAS's threads
+    took twice the time (measured on the AFTC's pole-disk problem: 5.5 s against 2.75 s); one thread
+    also makes the result independent of the core count.
     """
     global _INSTANCE
     if _INSTANCE is None:
-        from cvxpy.constraints import SvecPSD
+        import dataclasses
+
+        from cvxpy.constraints import PSD
         from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL
         from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 
         class WtftcIPM(CLARABEL):
-            """wtftc's interior-point method behind cvxpy's Clarabel data format."""
+            """wtftc's interior-point method behind cvxpy's conic interface (Clarabel's result format)."""
 
-            SUPPORTED_CONSTRAINTS = ConicSolver.SUPPORTED_CONSTRAINTS + [SvecPSD]  # no SOC, exp or power cones
+            SUPPORTED_CONSTRAINTS = ConicSolver.SUPPORTED_CONSTRAINTS + [PSD]  # no SOC, exp or power cones
 
             def name(self):
                 return "WTFTC_IPM"
@@ -620,9 +656,11 @@ def cvxpy_solver():
                 if dims.soc or dims.exp or dims.p3d or dims.pnd:
                     raise ValueError("ipm: only zero, nonnegative and PSD cones")
                 opts = {k: v for k, v in solver_opts.items() if k not in ("use_quad_obj",)}
+                T = _svec_rows(dims.zero, dims.nonneg, list(dims.psd))
+                A = (T @ sp.csr_matrix(data["A"])).tocsr()
                 with threadpool_limits(limits=1, user_api="blas"):
-                    self.last = solve(data["c"], data["A"], data["b"], dims.zero, dims.nonneg, list(dims.psd), **opts)
-                return self.last
+                    self.last = solve(data["c"], A, T @ data["b"], dims.zero, dims.nonneg, list(dims.psd), **opts)
+                return dataclasses.replace(self.last, z=T.T @ self.last.z, s=T.T @ self.last.s)
 
         _INSTANCE = WtftcIPM()
     return _INSTANCE

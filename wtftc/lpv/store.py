@@ -44,8 +44,8 @@ FORMAT_VERSION = 2  # 2: content_sha256 covers the attributes too
 #: plant data. Not the independent check (lpv/verify.py), the services (cache.py, commands.py)
 #: or this module (its file layout is FORMAT_VERSION, part of the key): editing those must not
 #: re-run a synthesis of minutes that would give the same numbers.
-_SOURCES = ("lpv/model.py", "lpv/plant.py", "lpv/settings.py", "lpv/synthesis.py", "lpv/pftc.py", "lpv/design.py",
-            "lpv/realize.py", "turbine", "params.py", "data")
+_SOURCES = ("lpv/model.py", "lpv/plant.py", "lpv/settings.py", "lpv/synthesis.py", "lpv/ipm.py", "lpv/pftc.py",
+            "lpv/design.py", "lpv/realize.py", "turbine", "params.py", "data")
 
 
 class CacheWarning(UserWarning):
