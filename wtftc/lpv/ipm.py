@@ -1,17 +1,20 @@
 """A primal-dual interior-point method for this package's LMI problems (solver name ``ipm``).
 
-The problem is cvxpy's conic form as it hands it to Clarabel::
+The problem is cvxpy's conic form in Clarabel's layout::
 
     minimise c'x  subject to  A x + s = b,  s in K = {0}^nz x R+^nl x S+^n1 x ... x S+^np,
 
 with each PSD block stored as Clarabel's scaled upper triangle (columns of the upper
 triangle, off-diagonal entries times sqrt 2). Its dual is max -b'z, A'z + c = 0, z in K*.
+cvxpy hands :func:`cvxpy_solver` the full matrices, and :func:`_svec_rows` maps them to that
+layout (the same numbers as cvxpy's own reduction for Clarabel, at less compile time).
 
 The method is the infeasible-start path-following method of CVXOPT's ``coneqp`` [1]_:
 Nesterov-Todd scaling, Mehrotra's predictor-corrector, the scaling updated in the scaled
 coordinates (a Cholesky factor and an SVD of matrices near diag(lambda), never of the ill-conditioned
-s and z themselves) [1]_ section 6, and a Schur complement H = G'(W'W)^-1 G solved by Cholesky with
-iterative refinement against the operator itself.
+s and z themselves) [1]_ section 6, and a Schur complement H = G'(W'W)^-1 G whose Cholesky factor
+preconditions conjugate gradients on the operator G'(W'W)^-1 G itself (:func:`_pcg`; iterative
+refinement when there are equalities).
 
 What makes it fast here is H. Each LMI of (19) touches almost every variable (the AFTC's 28 x 28
 LMIs all touch its 901), so a solver that forms H from dense blocks pays about 2*m^2*n_svec flops
@@ -25,10 +28,11 @@ max(1, |b| + |x| + |s|) and max(1, |c| + |x| + |z|) below ``tol_feas``, and the 
 ``tol_gap_abs`` or ``tol_gap_rel`` times min(|p*|, |d*|); ``AlmostSolved`` with Clarabel's
 reduced tolerances (``reduced_tol_*``). A primal infeasibility certificate (z in K*, A'z = 0,
 b'z < 0, to ``tol_infeas``) ends it ``PrimalInfeasible``. The statuses are Clarabel's names, so
-cvxpy's Clarabel interface maps them (:class:`IPMSolver`).
+cvxpy's Clarabel interface maps them (:func:`cvxpy_solver`).
 
-What it does not do: quadratic objectives, second-order, exponential or power cones (refused with
-a :class:`ValueError`), and dual infeasibility (these problems are bounded by their norm bounds).
+What it does not do: quadratic objectives, exponential or power cones (cvxpy refuses the problem),
+and dual infeasibility (these problems are bounded by their norm bounds). A second-order cone reaches
+it as an LMI (cvxpy's reformulation for a solver without SOC).
 
 References
 ----------
@@ -652,6 +656,7 @@ def cvxpy_solver():
             def solve_via_data(self, data, warm_start, verbose, solver_opts, solver_cache=None):
                 from threadpoolctl import threadpool_limits
 
+                self.last = None  # no stale result when this solve raises
                 dims = data[self.DIMS]
                 if dims.soc or dims.exp or dims.p3d or dims.pnd:
                     raise ValueError("ipm: only zero, nonnegative and PSD cones")

@@ -196,7 +196,6 @@ class LPVSolver(Frozen):
         "without it; needs conditioning_resolve (else it acts as 'all'); docs/lpv.md, Implementability",
     )
 
-
     @field_validator("options")
     @classmethod
     def _check_ipm_options(cls, options: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:

@@ -751,23 +751,23 @@ GAMMA_GAP_TOL = 1e-6
 
 
 def _solver_args(settings: SynthesisSettings, objective: str = "gamma") -> tuple[Any, dict]:
+    """(the solver for ``prob.solve``: a cvxpy name or, for ipm, its solver instance; its options)."""
     opts = dict(settings.options)
+    gap = CONDITIONING_GAP_TOL if objective == "conditioning" else GAMMA_GAP_TOL
     if settings.name == "clarabel":
         opts.setdefault("equilibrate_enable", False)
         # Clarabel's chordal decomposition (on by default) stopped early on these LMIs: the robust
         # PFTC relaxation ended 'Solved' at gamma 0.78390 in 33 iterations, without it at 0.78352 in
         # 27 (both points primal feasible to 1e-9), in 0.6x the time (docs/lpv.md, Solver)
         opts.setdefault("chordal_decomposition_enable", False)
-        gap = CONDITIONING_GAP_TOL if objective == "conditioning" else GAMMA_GAP_TOL
+    if settings.name in ("clarabel", "ipm"):  # the same option names and meaning in both
         opts.setdefault("tol_gap_abs", gap)
         opts.setdefault("tol_gap_rel", gap)
+    if settings.name == "clarabel":
         return cp.CLARABEL, opts
     if settings.name == "ipm":
         from wtftc.lpv.ipm import cvxpy_solver
 
-        gap = CONDITIONING_GAP_TOL if objective == "conditioning" else GAMMA_GAP_TOL
-        opts.setdefault("tol_gap_abs", gap)
-        opts.setdefault("tol_gap_rel", gap)
         return cvxpy_solver(), opts
     if objective == "conditioning":
         opts.setdefault("abstol", CONDITIONING_GAP_TOL)
