@@ -41,7 +41,7 @@ def _certificate(prob, tol=1e-7):
     prob.unpack_results(res, chain, inv)
     A, b, c = sp.csr_matrix(data["A"]), data["b"], data["c"]
     psd = list(dims.psd)
-    assert res.status == "Solved", res.message
+    assert res.status == "Solved" and res.point == "optimum", res.message
     scale = 1 + max(np.abs(b).max(), np.abs(c).max(), np.abs(res.x).max(), np.abs(res.z).max())
     assert np.abs(A @ res.x + res.s - b).max() <= tol * scale  # primal residual
     assert np.abs(A.T @ res.z + c).max() <= tol * scale  # dual residual
@@ -87,7 +87,7 @@ def test_infeasible_lmis_end_with_a_certificate():
     prob.solve(solver=ipm.cvxpy_solver())
     assert prob.status == cp.INFEASIBLE
     res = ipm.cvxpy_solver().last
-    assert res.status == "PrimalInfeasible"
+    assert res.status == "PrimalInfeasible" and res.point == "certificate"
     # the certificate: b'z < 0 with A'z = 0 (z in K*), in the triangle format the solve ran in
     data, _, _ = prob.get_problem_data(ipm.cvxpy_solver())
     dims = data["dims"]

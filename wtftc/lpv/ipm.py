@@ -80,6 +80,9 @@ class IPMResult:
     r_dual: float = float("nan")  #: relative dual residual at the end [-]
     history: list[tuple[float, float, float, float]] = field(default_factory=list)  #: (pobj, dobj, r_prim, r_dual)
     message: str = ""  #: why it stopped, when not ``Solved``
+    #: which point comes back: ``optimum`` (Solved), ``certificate`` (PrimalInfeasible), ``reduced`` (within
+    #: the reduced tolerances), ``primal`` (feasible to tol_feas, the gap not certified) or ``last`` (the last iterate)
+    point: str = "last"
 
 
 class _Block:
@@ -148,17 +151,6 @@ def _schur_block(H, cols, indptr, rows, vals, M, I, J, sc, work):  # pragma: no 
             for i in range(i0, i1):
                 for j in range(j0, j1):
                     Tt[j, i] = T[i, j]
-    c0 = cols[0]
-    if cols[mk - 1] - c0 + 1 == mk:  # the columns are a range (an LMI of (19) touches every variable): no gather
-        for ii in range(mk):
-            row = H[c0 + ii, c0:c0 + mk]
-            for t in range(indptr[ii], indptr[ii + 1]):
-                p = rows[t]
-                g = vals[t]
-                trow = Tt[p]
-                for jj in range(ii, mk):
-                    row[jj] += g * trow[jj]
-        return
     for ii in range(mk):
         ci = cols[ii]
         for t in range(indptr[ii], indptr[ii + 1]):
@@ -413,13 +405,26 @@ class _Scaling:
             self.lams[k] = lam2
 
 
-#: How a result ranks when :func:`solve` has two: a lower rank is better.
-def _rank(r: IPMResult) -> int:
-    if r.status in ("Solved", "PrimalInfeasible"):
-        return 0
-    if r.status == "AlmostSolved":
-        return 1 if "reduced tolerances" in r.message else 2
-    return 3
+_RANK = {"optimum": 0, "certificate": 0, "reduced": 1, "primal": 2, "last": 3}  # of IPMResult.point: lower is better
+
+
+def _initial_point(pb: _Problem, b: np.ndarray, c: np.ndarray):
+    """(x, y, s, z) to start from ([1] section 5.3): s = h - Gx of the least-squares x, z of least norm
+    with G'z + Az'y + c = 0, each shifted into the cone's interior when it is not there."""
+    nz, G, GT = pb.nz, pb.G, pb.GT
+    bz, h = b[:nz], b[nz:]
+    H0 = (GT @ G).toarray()
+    H0 += 1e-10 * max(1.0, np.abs(H0).max()) * np.eye(pb.n)
+    fac0 = pb.factor(H0)
+    x, y = pb.ksolve(fac0, GT @ h, bz)
+    s = h - G @ x
+    xd, y = pb.ksolve(fac0, -c, np.zeros(nz))
+    z = G @ xd
+    for v in (s, z):
+        a = -pb.min_eig(v)
+        if a >= -1e-8 * max(1.0, np.abs(v).max()):
+            v += (1.0 + a) * pb.e
+    return x, y, s, z
 
 
 def solve(c, A, b, nz: int, nl: int, psd: list[int], **options) -> IPMResult:
@@ -446,12 +451,13 @@ def solve(c, A, b, nz: int, nl: int, psd: list[int], **options) -> IPMResult:
     c = np.asarray(c, float)
     b = np.asarray(b, float)
     pb = _Problem(A, nz, nl, psd)
-    first = _solve_once(pb, A, b, c, o, additive=False)
-    if _rank(first) == 0 or not o["second_run"]:
+    start = _initial_point(pb, b, c)  # both runs start here (each works on its own copies)
+    first = _solve_once(pb, b, c, o, start, additive=False)
+    if _RANK[first.point] == 0 or not o["second_run"]:
         first.solve_time = time.perf_counter() - t0
         return first
-    second = _solve_once(pb, A, b, c, o, additive=True)
-    best = second if _rank(second) < _rank(first) else first
+    second = _solve_once(pb, b, c, o, start, additive=True)
+    best = second if _RANK[second.point] < _RANK[first.point] else first
     best.message = (f"{best.message} [s, z rebuilt from the scaling: {first.status} after {first.iterations} "
                     f"iterations; carried by their steps: {second.status} after {second.iterations}]")
     best.iterations = first.iterations + second.iterations
@@ -459,31 +465,18 @@ def solve(c, A, b, nz: int, nl: int, psd: list[int], **options) -> IPMResult:
     return best
 
 
-def _solve_once(pb: _Problem, A, b, c, o: dict, *, additive: bool) -> IPMResult:
-    """One run of the method from the initial point; ``additive``: s and z by their steps."""
+def _solve_once(pb: _Problem, b, c, o: dict, start, *, additive: bool) -> IPMResult:
+    """One run of the method from ``start`` (:func:`_initial_point`); ``additive``: s and z by their steps."""
     t0 = time.perf_counter()
     nz = pb.nz
     n, G, GT, Az, AzT = pb.n, pb.G, pb.GT, pb.Az, pb.AzT
     bz, h = b[:nz], b[nz:]
-
-    # Initial point ([1] section 5.3): s = h - Gx of the least-squares x, z of least norm with
-    # G'z + Az'y + c = 0, each shifted into the cone's interior when it is not there.
-    H0 = (GT @ G).toarray()
-    H0 += 1e-10 * max(1.0, np.abs(H0).max()) * np.eye(n)
-    fac0 = pb.factor(H0)
-    x, y = pb.ksolve(fac0, GT @ h, bz)
-    s = h - G @ x
-    xd, y = pb.ksolve(fac0, -c, np.zeros(nz))
-    z = G @ xd
-    for v in (s, z):
-        a = -pb.min_eig(v)
-        if a >= -1e-8 * max(1.0, np.abs(v).max()):
-            v += (1.0 + a) * pb.e
+    x, y, s, z = (v.copy() for v in start)
     W = _Scaling(pb, s, z)
 
     nb = np.abs(b).max() if b.size else 0.0
     nc = np.abs(c).max() if c.size else 0.0
-    status, message = "MaxIterations", ""
+    status, message, point = "MaxIterations", "", "last"
     history: list[tuple[float, float, float, float]] = []
     best = None  # the last point within the reduced tolerances
     primal = None  # the primal point feasible to tol_feas with the lowest objective
@@ -510,8 +503,7 @@ def _solve_once(pb: _Problem, A, b, c, o: dict, *, additive: bool) -> IPMResult:
             return pres <= tf and dres <= tf and (agap <= ta or agap <= tr * min(abs(pobj), abs(dobj)))
 
         if met(o["tol_feas"], o["tol_gap_abs"], o["tol_gap_rel"]):
-            status = "Solved"
-            best = (x, y, s, z, pres, dres)
+            status, point = "Solved", "optimum"
             break
         if met(o["reduced_tol_feas"], o["reduced_tol_gap_abs"], o["reduced_tol_gap_rel"]):
             best = (x.copy(), y.copy(), s.copy(), z.copy(), pres, dres)
@@ -526,7 +518,7 @@ def _solve_once(pb: _Problem, A, b, c, o: dict, *, additive: bool) -> IPMResult:
             break
         bz_ = float(bz @ y + h @ z)
         if bz_ < 0 and np.abs(AzT @ y + GT @ z).max(initial=0.0) <= o["tol_infeas"] * abs(bz_):
-            status = "PrimalInfeasible"
+            status, point = "PrimalInfeasible", "certificate"
             break
         if it == int(o["max_iter"]):
             break
@@ -574,20 +566,20 @@ def _solve_once(pb: _Problem, A, b, c, o: dict, *, additive: bool) -> IPMResult:
     if status not in ("Solved", "PrimalInfeasible"):
         if best is not None:
             message = f"{status}: {message}; the last point within the reduced tolerances is returned"
-            status = "AlmostSolved"
+            status, point = "AlmostSolved", "reduced"
             x, y, s, z, pres, dres = best
         elif primal is not None:
             x, y, s, z, pres, dres, agap, _ = primal
             message = (f"{status}: {message}; the dual did not converge: the primal point with the lowest "
                        f"objective among those feasible to tol_feas is returned (residual {pres:.1e}; gap "
                        f"{agap:.1e} not certified: an upper bound only)")
-            status = "AlmostSolved"
+            status, point = "AlmostSolved", "primal"
     if status == "PrimalInfeasible":  # Clarabel's convention: the certificate in z, no primal point
-        xo, so = np.full(n, np.nan), np.full(A.shape[0], np.nan)
+        xo, so = np.full(n, np.nan), np.full(nz + pb.ng, np.nan)
     else:
         xo, so = x, np.concatenate([np.zeros(nz), s])
     return IPMResult(xo, np.concatenate([y, z]), so, status, float(c @ x), float(-(bz @ y) - (h @ z)),
-                     it, time.perf_counter() - t0, float(pres), float(dres), history, message)
+                     it, time.perf_counter() - t0, float(pres), float(dres), history, message, point)
 
 
 # --------------------------------------------------------------------------- cvxpy interface

@@ -895,7 +895,7 @@ def verify_file(
         g_t = gamma_opt * (1 - 1e-3)
         used = solver or str(ctrl.attrs["solver"])
         ts = _tightness(ctrl, g_t, used, json.loads(ctrl.attrs.get("solver_options", "{}")))
-        if ts.status == "solver_error" and used != "clarabel" or used == "ipm" and not np.isfinite(ts.bound):
+        if (ts.status == "solver_error" and used != "clarabel") or (used == "ipm" and not np.isfinite(ts.bound)):
             # CVXOPT fails on this max-margin form; a solve wtftc's IPM ends without a dual point goes to
             # Clarabel. The IPM's optimal_inaccurate bound is kept: on the shipped AFTC its primal point
             # (t = -2.73e-4, every LMI met) lies above Clarabel's optimal_inaccurate "bound" -1.40e-3,
