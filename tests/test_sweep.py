@@ -365,6 +365,29 @@ def test_the_table1_bench_runs_the_makefile_recipe():
     assert others == [c[1:] for c in recipe_before() if "simulate" not in c]
 
 
+
+def test_the_table1_floor_counts_a_copied_case_once(tmp_path):
+    """bench_table1.kernel_floor: the kernel time of the cases a recipe ran, each config hash once
+    (a case that a later study copied was not run again), split into Tustin LPV, ZOH LPV and PI."""
+    import json
+
+    from bench.bench_table1 import kernel_floor
+
+    def rec(study, case, h, ctrl, kind, kt):
+        d = tmp_path / "results" / study / "cases"
+        d.mkdir(parents=True, exist_ok=True)
+        row = {"config_hash": h, "controller": ctrl, "controller_type": kind, "kernel_time": kt}
+        (d / f"{case}.done.json").write_text(json.dumps({"case_id": case, "row": row}))
+
+    rec("table1_seeds", "a", "h1", "aftc", "lpv", 1.0)
+    rec("table1", "a", "h1", "aftc", "lpv", 1.0)  # the copy of the case above
+    rec("discretization", "b", "h2", "aftc_zoh", "lpv", 2.5)
+    rec("airsweep", "c", "h3", "reference", "pi", 0.25)
+    rec("not_a_table1_study", "d", "h4", "aftc", "lpv", 9.0)
+    n, total, kinds = kernel_floor(tmp_path)
+    assert (n, total) == (3, 3.75)
+    assert kinds == {"Tustin LPV": 1.0, "ZOH LPV": 2.5, "PI": 0.25}
+
 def test_the_pool_submits_cases_with_the_same_wind_and_noise_back_to_back():
     """executors.inputs_together (issue 17): grouped by wind model, seed and duration, the groups in
     the order of their first case, plan order inside each; nothing lost or repeated."""
@@ -380,3 +403,21 @@ def test_the_pool_submits_cases_with_the_same_wind_and_noise_back_to_back():
     for s in set(seeds):
         ids = [pos[c.case_id] for c in got if c.seed == s]
         assert ids == sorted(ids)
+
+
+def test_the_table1_bench_rebuilds_the_recipe_the_target_was_set_against(tmp_path):
+    """bench_table1.recipe_at_filing: today's commands on the five studies of issue 17's filing, their
+    controllers written where the config search finds them first; discretization_seeds and its plot
+    left out."""
+    import yaml
+
+    from bench.bench_table1 import FILING_CONTROLLERS, recipe_at_filing, recipe_today
+
+    cmds = recipe_at_filing(tmp_path)
+    sims = [c for c in cmds if "simulate" in c]
+    assert len(sims) == 1 and sims[0][-1] == "table1,table1_seeds,constant_winds,discretization,airsweep"
+    assert not any("tustin_zoh_pairs.py" in " ".join(c) for c in cmds)
+    assert len(cmds) == len(recipe_today()) - 1
+    for name, ctrls in FILING_CONTROLLERS.items():
+        doc = yaml.safe_load((tmp_path / "configs" / "studies" / f"{name}.yaml").read_text())
+        assert doc["controllers"] == ctrls and doc["name"] == name
