@@ -68,7 +68,7 @@ def recipe_before() -> list[list[str]]:
     return [[_exe(c[0]), *c[1:], *(["--no-reuse"] if c[1] == "simulate" else [])] for c in lines]
 
 
-#: The commit before issue 17's first change (9483263): the recipe the issue's target (<= 60 s, from
+#: Issue 17's first commit (9483263; it changed no study): the recipe the issue's target (<= 60 s, from
 #: ~152 s) was set against. Its studies had these controllers; discretization_seeds (issue 11) and
 #: the tustin_zoh_pairs plot came later, as did the PFTC variants and the rigid-model designs.
 FILING_COMMIT = "9483263"
