@@ -127,7 +127,8 @@ def _timed(cmds: list[list[str]], root: Path) -> tuple[float, float]:
 
 def kernel_floor(root: Path) -> tuple[int, float, dict[str, float]]:
     """The cases a recipe ran in ``root`` (each config hash once: a copied case is not run again):
-    (count, their kernel time [s], the kernel time [s] by kind: Tustin LPV, ZOH LPV, the PIs).
+    (count, their kernel time [s], the kernel time [s] by kind: Tustin LPV, ZOH LPV (a controller
+    named ``*_zoh``, as every shipped ZOH variant is), the PIs).
 
     Read from the completion records (``cases/*.done.json``, the ``kernel_time`` each worker
     measured), so it is the work of that very run. ``simulate`` on ``jobs`` workers cannot take less
@@ -155,7 +156,7 @@ def run(repeats: int = 1) -> list[dict]:
     from wtftc.sim.executors import default_jobs
 
     jobs = default_jobs()
-    times: dict[str, list[tuple[float, float]]] = {"today": [], "before": []}  # and "filing" below
+    times: dict[str, list[tuple[float, float]]] = {"today": [], "before": [], "filing": []}
     floors: list[tuple[int, float, dict[str, float]]] = []
     with tempfile.TemporaryDirectory(prefix="wtftc-bench-table1.") as d:
         root = Path(d)
@@ -163,7 +164,6 @@ def run(repeats: int = 1) -> list[dict]:
         filing_root = root / "filing"
         shutil.copytree(src, filing_root / "results" / "controllers", ignore=shutil.ignore_patterns(".*.lock"))
         filing = recipe_at_filing(filing_root)
-        times["filing"] = []
         for _ in range(repeats):
             times["before"].append(_timed(recipe_before(), root))
             times["today"].append(_timed(recipe_today(), root))
@@ -195,3 +195,8 @@ def run(repeats: int = 1) -> list[dict]:
                     f"above 60 s, so no sweep or scheduling change can meet the target; the kernels would have "
                     f"to run {ksum / max(jobs * (60.0 - other), 1e-9):.2f}x faster")),
     }]
+
+
+if __name__ == "__main__":  # pragma: no cover
+    for r in run():
+        print(r)

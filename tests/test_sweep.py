@@ -365,7 +365,6 @@ def test_the_table1_bench_runs_the_makefile_recipe():
     assert others == [c[1:] for c in recipe_before() if "simulate" not in c]
 
 
-
 def test_the_table1_floor_counts_a_copied_case_once(tmp_path):
     """bench_table1.kernel_floor: the kernel time of the cases a recipe ran, each config hash once
     (a case that a later study copied was not run again), split into Tustin LPV, ZOH LPV and PI."""
@@ -387,6 +386,7 @@ def test_the_table1_floor_counts_a_copied_case_once(tmp_path):
     n, total, kinds = kernel_floor(tmp_path)
     assert (n, total) == (3, 3.75)
     assert kinds == {"Tustin LPV": 1.0, "ZOH LPV": 2.5, "PI": 0.25}
+
 
 def test_the_pool_submits_cases_with_the_same_wind_and_noise_back_to_back():
     """executors.inputs_together (issue 17): grouped by wind model, seed and duration, the groups in
